@@ -1,0 +1,132 @@
+"""Configuration as frozen dataclasses with named presets (no YAML).
+
+`get_preset(name)` returns a `Preset`; an unknown name raises a ValueError that
+lists the valid ones.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    name: str                 # "h36m" | "humaneva"
+    fps: int                  # frames per second of the data
+    t_his: int                # observed frames H
+    t_pred: int               # predicted frames F
+    n_pre: int                # DCT coefficients kept, L
+    joints: int               # joints with the root
+    test_step: int            # stride of the test windows
+    multimodal_threshold: float = 0.5
+
+    @property
+    def n_frames(self) -> int:
+        return self.t_his + self.t_pred
+
+    @property
+    def channels(self) -> int:
+        return 3 * (self.joints - 1)
+
+
+H36M = DatasetConfig(name="h36m", fps=50, t_his=25, t_pred=100, n_pre=20, joints=17, test_step=25)
+HUMANEVA = DatasetConfig(name="humaneva", fps=60, t_his=15, t_pred=60, n_pre=10, joints=15, test_step=15)
+DATASETS = {"h36m": H36M, "humaneva": HUMANEVA}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    d_model: int = 512        # latent width d
+    ff: int = 1024            # feed-forward width
+    layers: int = 8           # decoder layers (even: U-Net skips pair them)
+    heads: int = 8
+    dropout: float = 0.2
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    iterations: int = 781 * 500          # the reference: 500 epochs of 781 iterations
+    batch: int = 64
+    lr: float = 3e-4
+    iters_per_epoch: int = 781
+    milestones: tuple[int, ...] = (75, 150, 225, 275, 350, 450)   # epochs
+    gamma: float = 0.9
+    warmup: int = 0                      # linear lr warm-up iterations (0 = the reference)
+    ema_beta: float = 0.995
+    ema_start: int = 2000                # EMA copies the weights until this step
+    mod_train: float = 0.8               # P(conditioning kept) per batch
+    bf16: bool = False                   # autocast to bfloat16 on CPU (AMX)
+    eval_every: int = 2000               # learning-curve evaluation period (iterations)
+    eval_windows_every: int = 100        # learning curve: every Nth test window
+    eval_samples: int = 10
+    eval_steps: int = 20
+    ckpt_every: int = 500
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    dataset: DatasetConfig
+    model: ModelConfig
+    train: TrainConfig
+    noise_steps: int = 1000
+    mod_test: float = 1.0                # P(conditioning used) per sampling call
+    default_steps: int = 100             # default sampling steps of the shipped model
+    notes: str = ""
+
+
+_PRESETS: dict[str, Preset] = {}
+
+
+def _register(p: Preset) -> None:
+    _PRESETS[p.name] = p
+
+
+_register(Preset(
+    name="h36m-paper", dataset=H36M, model=ModelConfig(512, 1024, 8, 8, 0.2),
+    train=TrainConfig(mod_train=0.8), mod_test=1.0,
+    notes="The reference's H36M configuration (about 28.4M parameters)."))
+_register(Preset(
+    name="humaneva-paper", dataset=HUMANEVA, model=ModelConfig(512, 1024, 4, 8, 0.2),
+    train=TrainConfig(mod_train=1.0), mod_test=0.5,
+    notes="The reference's HumanEva-I configuration (about 14.5M parameters)."))
+# Browser presets: a compact net that a laptop runs at interactive rates and
+# that trains on two CPU cores in hours. Deviations from the reference are in
+# the optimiser schedule only (warm-up, a larger lr and a faster decay, because
+# we train for ~1/20 of the reference's iterations); the loss, data protocol,
+# schedule and sampler are the reference's.
+_register(Preset(
+    name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=30_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
+                      milestones=(15, 20, 25, 28), gamma=0.5, mod_train=0.8, bf16=True),
+    mod_test=1.0,
+    notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
+_register(Preset(
+    name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
+                      milestones=(10, 14, 17, 19), gamma=0.5, mod_train=1.0, bf16=True,
+                      eval_windows_every=5),
+    mod_test=0.5,
+    notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
+_register(Preset(
+    name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
+    train=TrainConfig(iterations=20, batch=8, eval_every=10, ckpt_every=10, eval_samples=2,
+                      eval_steps=10, ema_start=5),
+    notes="A tiny net for tests and fixtures."))
+
+
+def preset_names() -> list[str]:
+    return sorted(_PRESETS)
+
+
+def get_preset(name: str, **train_overrides) -> Preset:
+    if name not in _PRESETS:
+        raise ValueError(f"unknown preset {name!r}; valid presets: {', '.join(preset_names())}")
+    p = _PRESETS[name]
+    if train_overrides:
+        p = dataclasses.replace(p, train=dataclasses.replace(p.train, **train_overrides))
+    return p
+
+
+def to_dict(obj) -> dict:
+    return dataclasses.asdict(obj)

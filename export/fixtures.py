@@ -1,0 +1,154 @@
+"""Regenerate tests/fixtures/ (never edit them by hand):
+
+    python -m export.fixtures
+
+- dct.json: DCT rows D[:L] and inverse columns for both datasets' N and L
+- schedule.json: alpha_bar (1000) and DDIM time grids
+- tiny.onnx + tiny.json: a random-weight net on the H36M skeleton (manifest too)
+- traces/<sampler>-<mode>.json + .bin: full sampling runs with injected noise.
+  Inputs: observation, target / reference motion, parts, x_T, per-step noise;
+  outputs after each step: eps, x0, x (the sample after completion), and the
+  known / unknown motions of the completion step.
+
+The net inside the traces is the tiny ONNX model run by onnxruntime (the same
+kernels the TypeScript side uses), so the traces test the sampler, not float
+differences between PyTorch and ORT; tests/python checks those separately.
+The observations are synthetic (sines around a random pose): no data clip.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import get_preset
+from .data import GROUPS
+from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar, dct_matrix,
+                        ddim_timesteps, idct_matrix, pad_observation, sample_ddim)
+from .samplers import sample_dpmpp_2m
+from .model import TransLinear, randomize_
+from .onnx_export import export_onnx, manifest_for
+from .model import count_parameters
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "tests" / "fixtures"
+
+
+def synthetic_motion(N: int, C: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    base = rng.normal(0, 0.3, C)
+    f = rng.uniform(0.2, 2.0, C)
+    ph = rng.uniform(0, 2 * np.pi, C)
+    t = np.arange(N)[:, None] / 50.0
+    return (base + 0.08 * np.sin(2 * np.pi * f * t + ph)).astype(np.float32)
+
+
+class OrtNet:
+    def __init__(self, path: Path):
+        import onnxruntime as ort
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = 1
+        self.sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+    def __call__(self, x, t, cond, cond_mask):
+        out = self.sess.run(None, {"x_t": x.numpy().astype(np.float32), "t": t.numpy().astype(np.int64),
+                                   "cond": cond.numpy().astype(np.float32),
+                                   "cond_mask": cond_mask.numpy().astype(np.float32)})[0]
+        return torch.from_numpy(out)
+
+
+def write_trace(name: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    (OUT / "traces").mkdir(parents=True, exist_ok=True)
+    index, blobs, off = {}, [], 0
+    for k, v in arrays.items():
+        a = np.ascontiguousarray(v, dtype=np.float32)
+        index[k] = {"shape": list(a.shape), "offset": off}
+        blobs.append(a.tobytes())
+        off += a.size
+    (OUT / "traces" / f"{name}.bin").write_bytes(b"".join(blobs))
+    (OUT / "traces" / f"{name}.json").write_text(json.dumps({**meta, "arrays": index}, indent=1) + "\n")
+
+
+def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: int) -> None:
+    cfg = preset.dataset
+    N, L, C, H = cfg.n_frames, cfg.n_pre, cfg.channels, cfg.t_his
+    motion = synthetic_motion(N, C, seed)
+    obs = motion[:H]
+    target = reference = None
+    parts: tuple[str, ...] = ()
+    if mode == "switch":
+        target = synthetic_motion(cfg.t_pred // 2, C, seed + 100)
+    elif mode == "control":
+        reference = motion
+        parts = ("left_arm", "right_leg")
+    known, mask, late = completion_inputs(obs, N, mode, target=target, reference=reference,
+                                          parts=parts, groups=GROUPS[cfg.name])
+    dct = TorchDCT(N, L)
+    ab = cosine_alpha_bar(preset.noise_steps)
+    g = torch.Generator().manual_seed(seed)
+    x_T = torch.randn((K, L, C), generator=g)
+    z = torch.randn((steps, K, L, C), generator=g)
+    kt = torch.tensor(known, dtype=torch.float32)[None].repeat(K, 1, 1)
+    y_known = dct.forward(kt)
+    cond = dct.forward(torch.tensor(pad_observation(obs, N), dtype=torch.float32)[None].repeat(K, 1, 1))
+    cond_mask = torch.tensor([1.0] * (K - 1) + [0.0])       # one unconditioned sample
+    comp = Completion(y_known, torch.tensor(mask, dtype=torch.float32)[None].repeat(K, 1, 1),
+                      None if late is None else torch.tensor(late, dtype=torch.float32)[None].repeat(K, 1, 1))
+    rec: dict[str, list] = {"eps": [], "x0": [], "x": [], "known": [], "unknown": [], "t": []}
+
+    def cb(d):
+        for k in ("eps", "x0", "x", "known", "unknown"):
+            rec[k].append(d[k].numpy())
+        rec["t"].append(d["t"])
+
+    fn = sample_ddim if sampler == "ddim" else sample_dpmpp_2m
+    with torch.no_grad():
+        y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb)
+    final = dct.inverse(y).numpy()
+    arrays = {"observation": obs, "x_T": x_T.numpy(), "noise": z.numpy(), "cond": cond[0].numpy(),
+              "cond_mask": cond_mask.numpy(), "known_motion": known, "mask": mask,
+              "eps": np.stack(rec["eps"]), "x0": np.stack(rec["x0"]), "x": np.stack(rec["x"]),
+              "known": np.stack(rec["known"]), "unknown": np.stack(rec["unknown"]), "final_motion": final}
+    if late is not None:
+        arrays["late_mask"] = late
+    if target is not None:
+        arrays["target"] = target
+    if reference is not None:
+        arrays["reference"] = reference
+    meta = {"sampler": sampler, "mode": mode, "steps": steps, "samples": K, "parts": list(parts),
+            "timesteps": rec["t"], "model": "tiny.json", "late_t": comp.late_t}
+    write_trace(f"{sampler}-{mode}", meta, arrays)
+
+
+def main() -> int:
+    OUT.mkdir(parents=True, exist_ok=True)
+    preset = get_preset("tiny-test")
+    dct = {}
+    for name, (N, L) in {"h36m": (125, 20), "humaneva": (75, 10)}.items():
+        D, Di = dct_matrix(N), idct_matrix(N)
+        dct[name] = {"N": N, "L": L, "dct_L": D[:L].tolist(), "idct_L": Di[:, :L].tolist()}
+    (OUT / "dct.json").write_text(json.dumps(dct))
+    ab = cosine_alpha_bar(1000)
+    grids = {str(s): {"timesteps": ddim_timesteps(s)[0].tolist(), "prev": ddim_timesteps(s)[1].tolist()}
+             for s in (100, 50, 20, 10, 5)}
+    (OUT / "schedule.json").write_text(json.dumps({"alpha_bar": ab.tolist(), "grids": grids}))
+    net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels), seed=7, std=0.1)
+    onnx_path = OUT / "tiny.onnx"
+    export_onnx(net, preset, onnx_path)
+    man = manifest_for(preset, onnx_path, count_parameters(net),
+                       {"preset": "tiny-test", "note": "random weights, for tests only"}, [])
+    man["id"] = "tiny"
+    (OUT / "tiny.json").write_text(json.dumps(man, indent=1) + "\n")
+    # eps of the torch net at fixed inputs, to check ORT-vs-torch in both languages
+    ort_net = OrtNet(onnx_path)
+    for sampler in ("ddim", "dpmpp"):
+        for mode in ("predict", "switch", "control"):
+            run_trace(ort_net, preset, sampler, mode, steps=10, K=3, seed=11)
+    print(f"wrote fixtures to {OUT}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

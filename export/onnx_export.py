@@ -1,0 +1,145 @@
+"""Export TransLinear (the EMA weights) to ONNX and write its manifest.
+
+    python -m export.onnx_export --preset h36m-web --ckpt runs/h36m-web/last.pt \
+        --out public/models/h36m-web.onnx
+
+ONNX contract (the app relies on it exactly): inputs x_t float32 [B, L, C],
+t int64 [B] (raw step 0..999), cond float32 [B, L, C], cond_mask float32 [B]
+(1 = conditioned); output eps float32 [B, L, C]; B dynamic.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import Preset, get_preset, preset_names, to_dict
+from .data import BONE_LENGTHS, GROUPS, SKELETONS
+from .model import TransLinear, count_parameters
+
+INPUTS = ["x_t", "t", "cond", "cond_mask"]
+OUTPUTS = ["eps"]
+MANIFEST_FORMAT = 1
+
+
+def example_inputs(preset: Preset, B: int = 2, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    L, C = preset.dataset.n_pre, preset.dataset.channels
+    return (torch.randn(B, L, C, generator=g), torch.randint(0, 1000, (B,), generator=g),
+            torch.randn(B, L, C, generator=g), torch.tensor([1.0, 0.0] * (B // 2) + [1.0] * (B % 2)))
+
+
+def export_onnx(net: TransLinear, preset: Preset, out: Path) -> None:
+    net = net.eval()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    args = example_inputs(preset)
+    batch = torch.export.Dim("B", min=1, max=65536)
+    shapes = {"x_t": {0: batch}, "t": {0: batch}, "cond": {0: batch}, "cond_mask": {0: batch}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prog = torch.onnx.export(net, args, dynamo=True, opset_version=18, input_names=INPUTS,
+                                 output_names=OUTPUTS, dynamic_shapes=shapes, external_data=False,
+                                 verbose=False)
+        prog.optimize()
+        prog.save(str(out), external_data=False)
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, metrics: list,
+                 extra: dict | None = None) -> dict:
+    cfg = preset.dataset
+    joints, parents = SKELETONS[cfg.name]
+    m = {
+        "format": MANIFEST_FORMAT,
+        "id": onnx_path.stem,
+        "onnx": onnx_path.name,
+        "sha256": sha256(onnx_path),
+        "bytes": onnx_path.stat().st_size,
+        "dataset": cfg.name,
+        "fps": cfg.fps,
+        "t_his": cfg.t_his,
+        "t_pred": cfg.t_pred,
+        "n_pre": cfg.n_pre,
+        "channels": cfg.channels,
+        "noise_steps": preset.noise_steps,
+        "schedule": {"kind": "cosine", "s": 0.008},
+        "mod_test": preset.mod_test,
+        "joints": joints,
+        "parents": parents,
+        "groups": GROUPS[cfg.name],
+        "bone_lengths": BONE_LENGTHS[cfg.name],
+        "switch_frames": cfg.t_pred // 2,
+        "late_t": 200,           # switch: target mask dropped once t <= 200 (last 20 of 100 steps)
+        "default_steps": preset.default_steps,
+        "default_sampler": "ddim",
+        "params": params,
+        "model": to_dict(preset.model),
+        "training": training,
+        "metrics": metrics,
+    }
+    if extra:
+        m.update(extra)
+    return m
+
+
+def load_ema(preset: Preset, ckpt: Path) -> TransLinear:
+    net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
+    st = torch.load(ckpt, weights_only=False, map_location="cpu")
+    net.load_state_dict(st["ema"])
+    return net.eval()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--preset", required=True, help=f"one of: {', '.join(preset_names())}")
+    ap.add_argument("--ckpt", help="training checkpoint (last.pt); its EMA weights are exported")
+    ap.add_argument("--random", action="store_true", help="export random weights (fixtures)")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--record", help="training record JSON to put in the manifest")
+    args = ap.parse_args(argv)
+    try:
+        preset = get_preset(args.preset)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if args.random:
+        from .model import randomize_
+        net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)).eval()
+    elif args.ckpt:
+        net = load_ema(preset, Path(args.ckpt))
+    else:
+        print("error: give --ckpt or --random", file=sys.stderr)
+        return 2
+    export_onnx(net, preset, out)
+    err = parity(net, out, preset)
+    training = json.loads(Path(args.record).read_text()) if args.record else {}
+    old = out.with_suffix(".json")
+    metrics = json.loads(old.read_text()).get("metrics", []) if old.exists() else []
+    man = manifest_for(preset, out, count_parameters(net), training, metrics)
+    old.write_text(json.dumps(man, indent=1) + "\n")
+    print(json.dumps({"onnx": str(out), "bytes": man["bytes"], "sha256": man["sha256"], "parity_max_abs": err}))
+    return 0
+
+
+def parity(net: TransLinear, onnx_path: Path, preset: Preset, B: int = 7) -> float:
+    import onnxruntime as ort
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    x, t, c, m = example_inputs(preset, B, seed=3)
+    with torch.no_grad():
+        ref = net(x, t, c, m).numpy()
+    got = sess.run(None, {"x_t": x.numpy(), "t": t.numpy(), "cond": c.numpy(), "cond_mask": m.numpy()})[0]
+    return float(np.abs(ref - got).max())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""Batched prediction with the reference sampler: many windows x K samples per
+network call (the paper's "parallelized" evaluation)."""
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import numpy as np
+import torch
+
+from .config import Preset
+from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar,
+                        pad_observation, sample_ddim)
+from .samplers import sample_dpmpp_2m
+
+NetFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
+                    seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
+                    mod_test: Optional[float] = None) -> np.ndarray:
+    """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included).
+
+    Conditioning is used per window ("per sampling call") with probability mod_test."""
+    cfg = preset.dataset
+    N, L = cfg.n_frames, cfg.n_pre
+    dct = TorchDCT(N, L)
+    ab = cosine_alpha_bar(preset.noise_steps)
+    mod_test = preset.mod_test if mod_test is None else mod_test
+    g = torch.Generator().manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    out = np.empty((obs.shape[0], K, N, obs.shape[2]), np.float32)
+    for s in range(0, obs.shape[0], batch_windows):
+        o = obs[s:s + batch_windows]
+        Wb = o.shape[0]
+        known = np.empty((Wb, N, o.shape[2]))
+        masks = np.empty_like(known)
+        for w in range(Wb):
+            known[w], masks[w], _ = completion_inputs(o[w], N)
+        known_t = torch.tensor(known, dtype=torch.float32).repeat_interleave(K, 0)
+        mask_t = torch.tensor(masks, dtype=torch.float32).repeat_interleave(K, 0)
+        y_known = dct.forward(known_t)
+        cond = y_known  # the padded observation's spectrum
+        use = (rng.uniform(size=Wb) < mod_test).astype(np.float32)
+        cond_mask = torch.tensor(use).repeat_interleave(K, 0)
+        B = Wb * K
+        x_T = torch.randn((B, L, o.shape[2]), generator=g)
+        comp = Completion(y_known, mask_t)
+        with torch.no_grad():
+            if sampler == "ddim":
+                z = torch.randn((steps, B, L, o.shape[2]), generator=g)
+                y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L)
+            elif sampler == "dpmpp":
+                z = torch.randn((steps, B, L, o.shape[2]), generator=g)
+                y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L)
+            else:
+                raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
+        out[s:s + Wb] = dct.inverse(y).reshape(Wb, K, N, -1).numpy()
+    return out
