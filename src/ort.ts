@@ -1,0 +1,114 @@
+/**
+ * The one module that owns onnxruntime. It takes the runtime as a parameter
+ * (onnxruntime-web in the browser and in Node, onnxruntime-node in Node), checks
+ * the model bytes against the manifest, picks execution providers by feature
+ * detection, and adapts the session to the sampler's NoiseModel.
+ */
+import type * as OrtTypes from 'onnxruntime-web';
+import type { Manifest } from './manifest';
+import type { NoiseModel } from './sampler';
+
+/** The part of onnxruntime's API this adapter uses (web and node agree on it). */
+export interface OrtRuntime {
+  InferenceSession: { create(bytes: Uint8Array, options?: OrtTypes.InferenceSession.SessionOptions): Promise<OrtTypes.InferenceSession> };
+  Tensor: typeof OrtTypes.Tensor;
+  env?: { wasm?: { numThreads?: number; simd?: boolean; proxy?: boolean; wasmPaths?: unknown } };
+}
+
+export class ModelError extends Error {
+  constructor(message: string) {
+    super(message);
+    this.name = 'ModelError';
+  }
+}
+
+export type Backend = 'wasm' | 'webgpu' | 'cpu';
+
+export interface BackendChoice {
+  backend: Backend;
+  executionProviders: string[];
+  threads: number;
+  /** Why this backend (shown in the UI), e.g. why WebGPU is not used. */
+  reason: string;
+}
+
+export interface Environment {
+  wantWebGPU: boolean;
+  hasWebGPU: boolean;
+  /** navigator.gpu.requestAdapter() resolved to an adapter. */
+  hasAdapter?: boolean;
+  crossOriginIsolated: boolean;
+  hardwareConcurrency: number;
+}
+
+/** Pure: which providers and how many WASM threads. */
+export function chooseBackend(env: Environment): BackendChoice {
+  const threads = env.crossOriginIsolated ? Math.max(1, Math.min(4, env.hardwareConcurrency || 1)) : 1;
+  const wasmWhy = env.crossOriginIsolated
+    ? `WebAssembly, ${threads} thread${threads > 1 ? 's' : ''}`
+    : 'WebAssembly, 1 thread (the page is not cross-origin isolated, so no shared memory)';
+  if (env.wantWebGPU) {
+    if (!env.hasWebGPU) return { backend: 'wasm', executionProviders: ['wasm'], threads, reason: `WebGPU is not available in this browser; using ${wasmWhy}` };
+    if (env.hasAdapter === false) return { backend: 'wasm', executionProviders: ['wasm'], threads, reason: `WebGPU has no adapter here (no GPU or blocked); using ${wasmWhy}` };
+    return { backend: 'webgpu', executionProviders: ['webgpu', 'wasm'], threads, reason: 'WebGPU' };
+  }
+  return { backend: 'wasm', executionProviders: ['wasm'], threads, reason: wasmWhy };
+}
+
+export async function sha256Hex(bytes: Uint8Array): Promise<string> {
+  const digest = await globalThis.crypto.subtle.digest('SHA-256', bytes as unknown as ArrayBuffer);
+  return Array.from(new Uint8Array(digest), (b) => b.toString(16).padStart(2, '0')).join('');
+}
+
+/** Throws ModelError unless the bytes are the manifest's model. */
+export async function verifyModelBytes(bytes: Uint8Array, manifest: Manifest): Promise<void> {
+  if (bytes.byteLength !== manifest.bytes) {
+    throw new ModelError(`model file ${manifest.onnx} has ${bytes.byteLength} bytes, the manifest says ${manifest.bytes} (wrong or damaged file)`);
+  }
+  const h = await sha256Hex(bytes);
+  if (h !== manifest.sha256) throw new ModelError(`model file ${manifest.onnx} does not match the manifest's sha256 (got ${h.slice(0, 12)}..., expected ${manifest.sha256.slice(0, 12)}...)`);
+}
+
+const INPUTS = ['x_t', 't', 'cond', 'cond_mask'];
+
+export interface OrtNoiseModel extends NoiseModel {
+  readonly backend: BackendChoice;
+  release(): Promise<void>;
+}
+
+export async function createNoiseModel(ort: OrtRuntime, bytes: Uint8Array, manifest: Manifest, choice: BackendChoice, opts: { skipVerify?: boolean } = {}): Promise<OrtNoiseModel> {
+  if (!opts.skipVerify) await verifyModelBytes(bytes, manifest);
+  if (ort.env?.wasm && choice.backend !== 'cpu') ort.env.wasm.numThreads = choice.threads;
+  let session: OrtTypes.InferenceSession;
+  try {
+    session = await ort.InferenceSession.create(bytes, {
+      executionProviders: choice.executionProviders as OrtTypes.InferenceSession.ExecutionProviderConfig[],
+      graphOptimizationLevel: 'all',
+      ...(choice.backend === 'cpu' ? { intraOpNumThreads: choice.threads } : {}),
+    });
+  } catch (e) {
+    throw new ModelError(`model file ${manifest.onnx} could not be loaded by onnxruntime: ${e instanceof Error ? e.message : String(e)}`);
+  }
+  const missing = INPUTS.filter((n) => !session.inputNames.includes(n));
+  if (missing.length || !session.outputNames.includes('eps')) {
+    await session.release();
+    throw new ModelError(`model file ${manifest.onnx} does not follow the contract: inputs ${session.inputNames.join(', ')} / outputs ${session.outputNames.join(', ')} (expected inputs ${INPUTS.join(', ')} and output eps)`);
+  }
+  const { n_pre: L, channels: C } = manifest;
+  return {
+    backend: choice,
+    async eps(x, t, cond, condMask, B) {
+      const feeds = {
+        x_t: new ort.Tensor('float32', x, [B, L, C]),
+        t: new ort.Tensor('int64', BigInt64Array.from(t, (v) => BigInt(v)), [B]),
+        cond: new ort.Tensor('float32', cond, [B, L, C]),
+        cond_mask: new ort.Tensor('float32', condMask, [B]),
+      };
+      const out = await session.run(feeds);
+      const eps = out.eps;
+      const data = (eps.location === 'gpu-buffer' ? await eps.getData(true) : eps.data) as Float32Array;
+      return data;
+    },
+    release: () => session.release(),
+  };
+}

@@ -1,0 +1,95 @@
+/**
+ * Prediction for the UI and the CLI: windows in, K samples per window out, all
+ * windows x samples through the network together at every step.
+ */
+import { type Dct, dctForward, makeDct } from './dct';
+import { type Mode, completionInputs, padObservation, projectMask } from './completion';
+import type { Manifest } from './manifest';
+import { Rng } from './rng';
+import { type NoiseModel, type NoiseSource, type Problem, type SamplerKind, type StepInfo, sample, seededNoise } from './sampler';
+import { cosineAlphaBar } from './schedule';
+
+export interface ModelContext {
+  manifest: Manifest;
+  dct: Dct;
+  alphaBar: Float64Array;
+  H: number;
+  N: number;
+  L: number;
+  C: number;
+  J: number;
+}
+
+export function modelContext(manifest: Manifest): ModelContext {
+  const H = manifest.t_his, N = manifest.t_his + manifest.t_pred, L = manifest.n_pre, C = manifest.channels;
+  return { manifest, dct: makeDct(N, L), alphaBar: cosineAlphaBar(manifest.noise_steps, manifest.schedule.s), H, N, L, C, J: manifest.joints.length };
+}
+
+export interface WindowSpec {
+  /** Observed frames, model space [H][C]. */
+  observed: ArrayLike<number>;
+  /** Switch: target frames [M][C] (model space) held at the end. */
+  target?: ArrayLike<number>;
+  /** Control: reference motion [N][C]. */
+  reference?: ArrayLike<number>;
+}
+
+export interface PredictRequest {
+  windows: WindowSpec[];
+  mode: Mode;
+  parts?: string[];
+  samples: number;
+  steps: number;
+  sampler?: SamplerKind;
+  seed: number;
+  /** Override the manifest's mod_test (probability that conditioning is used, per window). */
+  modTest?: number;
+  noise?: NoiseSource;
+  onStep?: (info: StepInfo) => void | Promise<void>;
+  signal?: AbortSignal;
+  trace?: boolean;
+  maxBatch?: number;
+}
+
+export interface PredictResult {
+  /** [W][K][N][C] model-space motions (observed frames included). */
+  motion: Float64Array;
+  /** [W][K][L][C] final spectra: all that a sample is. */
+  spectra: Float64Array;
+  /** Per window: 1 if conditioning was used. */
+  condUsed: number[];
+  problems: Problem[];
+}
+
+export function buildProblem(ctx: ModelContext, w: WindowSpec, mode: Mode, parts: string[] | undefined): Problem {
+  const { H, N, C, dct } = ctx;
+  const ci = completionInputs(w.observed, H, N, C, { mode, target: w.target, reference: w.reference, parts, groups: ctx.manifest.groups });
+  return {
+    cond: dctForward(dct, padObservation(w.observed, H, N, C), C),
+    yKnown: dctForward(dct, ci.known, C),
+    mask: projectMask(dct, ci.mask, C),
+    lateMask: ci.lateMask ? projectMask(dct, ci.lateMask, C) : undefined,
+    maskTime: ci.mask,
+    lateMaskTime: ci.lateMask,
+  };
+}
+
+/** Per-window conditioning draws, from their own stream so they never shift the noise. */
+export function condDraws(seed: number, windows: number, modTest: number): number[] {
+  const rng = new Rng((seed ^ 0x5bd1e995) >>> 0);
+  return Array.from({ length: windows }, () => (rng.uniform() < modTest ? 1 : 0));
+}
+
+export async function predict(model: NoiseModel, ctx: ModelContext, req: PredictRequest): Promise<PredictResult> {
+  const problems = req.windows.map((w) => buildProblem(ctx, w, req.mode, req.parts));
+  const condUsed = condDraws(req.seed, problems.length, req.modTest ?? ctx.manifest.mod_test);
+  const K = req.samples;
+  const condMask = new Float32Array(problems.length * K);
+  condUsed.forEach((u, i) => condMask.fill(u, i * K, (i + 1) * K));
+  const res = await sample({
+    model, dct: ctx.dct, C: ctx.C, alphaBar: ctx.alphaBar, problems, samples: K, steps: req.steps,
+    sampler: req.sampler, condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
+    onStep: req.onStep, signal: req.signal, trace: req.trace, maxBatch: req.maxBatch,
+  });
+  return { motion: res.motion, spectra: res.y, condUsed, problems };
+}

@@ -1,0 +1,60 @@
+/**
+ * Replays the Python sampling traces (injected noise, tests/fixtures/traces) through
+ * the TypeScript sampler and onnxruntime-web (WASM), step by step, for DDIM and
+ * DPM-Solver++ in all three modes.
+ */
+import { beforeAll, describe, expect, it } from 'vitest';
+import * as ort from 'onnxruntime-web';
+import { createNoiseModel, type OrtNoiseModel } from '../../src/ort';
+import { buildProblem, modelContext, type ModelContext } from '../../src/predict';
+import { sample, type StepInfo } from '../../src/sampler';
+import { loadTrace, maxAbsDiff, tinyBytes, tinyManifest } from './fixtures';
+
+const TOL = 1e-4;
+let model: OrtNoiseModel;
+let ctx: ModelContext;
+
+beforeAll(async () => {
+  const m = tinyManifest();
+  ctx = modelContext(m);
+  model = await createNoiseModel(ort as never, tinyBytes(), m, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' });
+});
+
+const cases = ['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`));
+
+describe.each(cases)('trace %s', (name) => {
+  it('matches the Python reference at every step (eps, x0, known, unknown, sample)', async () => {
+    const tr = loadTrace(name);
+    const A = tr.arrays;
+    const { L, C, N } = ctx;
+    const K = tr.samples;
+    const LC = L * C;
+    const problem = buildProblem(ctx, { observed: A.observation.data, target: A.target?.data, reference: A.reference?.data }, tr.mode, tr.parts);
+    // the inputs the TypeScript side builds equal the ones Python built
+    expect(maxAbsDiff(problem.maskTime!, A.mask.data)).toBe(0);
+    expect(maxAbsDiff(problem.cond, A.cond.data)).toBeLessThan(1e-5);
+    if (A.late_mask) expect(maxAbsDiff(problem.lateMaskTime!, A.late_mask.data)).toBe(0);
+    expect(Array.from(A.cond_mask.data)).toContain(0); // one sample runs unconditioned
+    const steps: StepInfo[] = [];
+    const res = await sample({
+      model, dct: ctx.dct, C, alphaBar: ctx.alphaBar, problems: [problem], samples: K, steps: tr.steps,
+      sampler: tr.sampler, condMask: A.cond_mask.data, lateT: tr.late_t, trace: true,
+      noise: { initial: () => A.x_T.data, step: (n) => A.noise.data.subarray(n * K * LC, (n + 1) * K * LC) },
+      onStep: (s) => { steps.push(s); },
+    });
+    expect(steps.map((s) => s.t)).toEqual(tr.timesteps);
+    let worst = 0;
+    for (let n = 0; n < tr.steps; n++) {
+      const at = (a: Float32Array, per: number) => a.subarray(n * K * per, (n + 1) * K * per);
+      for (const [key, per] of [['eps', LC], ['x0', LC], ['x', LC], ['known', N * C], ['unknown', N * C]] as const) {
+        const err = maxAbsDiff(steps[n][key]!, at(A[key].data, per));
+        worst = Math.max(worst, err);
+        expect(err, `${key} at step ${n}`).toBeLessThan(TOL);
+      }
+    }
+    expect(maxAbsDiff(res.motion, A.final_motion.data)).toBeLessThan(TOL);
+    // the trace is not trivially matched: samples moved far from their start
+    expect(maxAbsDiff(res.y, A.x_T.data)).toBeGreaterThan(0.5);
+    expect(worst).toBeLessThan(TOL);
+  });
+});
