@@ -134,7 +134,7 @@ def main() -> int:
     grids = {str(s): {"timesteps": ddim_timesteps(s)[0].tolist(), "prev": ddim_timesteps(s)[1].tolist()}
              for s in (100, 50, 20, 10, 5)}
     (OUT / "schedule.json").write_text(json.dumps({"alpha_bar": ab.tolist(), "grids": grids}))
-    net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels), seed=7, std=0.1)
+    net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels), seed=7, std=0.04)
     onnx_path = OUT / "tiny.onnx"
     export_onnx(net, preset, onnx_path)
     man = manifest_for(preset, onnx_path, count_parameters(net),

@@ -43,11 +43,28 @@ def export_onnx(net: TransLinear, preset: Preset, out: Path) -> None:
     shapes = {"x_t": {0: batch}, "t": {0: batch}, "cond": {0: batch}, "cond_mask": {0: batch}}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        # optimize=False keeps every initializer under its state_dict name, so the
+        # file alone rebuilds the PyTorch net (`torch_from_onnx`); onnxruntime folds
+        # the weight transposes when it loads the graph.
         prog = torch.onnx.export(net, args, dynamo=True, opset_version=18, input_names=INPUTS,
                                  output_names=OUTPUTS, dynamic_shapes=shapes, external_data=False,
-                                 verbose=False)
-        prog.optimize()
+                                 verbose=False, optimize=False)
         prog.save(str(out), external_data=False)
+
+
+def torch_from_onnx(path: Path, preset: Preset) -> TransLinear:
+    """The PyTorch net whose weights are the ONNX file's initializers."""
+    import onnx
+    from onnx import numpy_helper
+    m = onnx.load(str(path))
+    inits = {i.name: numpy_helper.to_array(i) for i in m.graph.initializer}
+    net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
+    sd = net.state_dict()
+    missing = [k for k in sd if k not in inits]
+    if missing:
+        raise ValueError(f"{path}: initializers missing for {missing[:3]}... (exported with another layout?)")
+    net.load_state_dict({k: torch.from_numpy(np.array(inits[k])) for k in sd})
+    return net.eval()
 
 
 def sha256(path: Path) -> str:

@@ -1,0 +1,131 @@
+"""Evaluate an exported model (the ONNX file itself, run by onnxruntime) on the
+paper's protocol, batched over many windows x samples per network call.
+
+    python -m export.evaluate --model public/models/h36m-web.onnx --dataset h36m \
+        [--samples 50] [--steps S] [--sampler ddim|dpmpp] [--every N] [--baseline zero]
+
+Prints one JSON line: APD, ADE, FDE, MMADE, MMFDE, windows, seconds (and the
+settings). --every N evaluates every Nth test window (N=1: the full test set).
+--write-manifest adds the row to the model's manifest, with the command.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import DATASETS, Preset, get_preset
+from .data import DataError, load_protocol
+from .metrics import summarize, window_metrics
+from .predict import predict_windows
+
+
+class OrtNet:
+    """The ONNX model as a NoiseModel for the PyTorch reference sampler."""
+
+    def __init__(self, path: Path, threads: int = 0):
+        import onnxruntime as ort
+        so = ort.SessionOptions()
+        if threads:
+            so.intra_op_num_threads = threads
+        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+        names = [i.name for i in self.sess.get_inputs()]
+        if names != ["x_t", "t", "cond", "cond_mask"]:
+            raise ValueError(f"{path}: inputs {names} do not follow the contract")
+
+    def __call__(self, x, t, cond, cond_mask):
+        out = self.sess.run(["eps"], {"x_t": x.numpy(), "t": t.numpy().astype(np.int64),
+                                      "cond": cond.numpy(), "cond_mask": cond_mask.numpy().astype(np.float32)})[0]
+        return torch.from_numpy(out)
+
+
+def preset_for_manifest(man: dict) -> Preset:
+    preset = get_preset(man.get("training", {}).get("preset") or f"{man['dataset']}-web")
+    return preset
+
+
+def evaluate(args) -> dict:
+    cfg = DATASETS[args.dataset]
+    _, proto = load_protocol(cfg, args.data)
+    if args.every > 1:
+        proto = proto.subset(args.every)
+    H = cfg.t_his
+    t0 = time.time()
+    row: dict = {"dataset": args.dataset, "windows": len(proto.windows), "every": args.every}
+    if args.baseline == "zero":
+        preds = np.repeat(proto.windows[:, None, H - 1:H], cfg.t_pred, axis=2)      # [W, 1, F, C]
+        row.update(model="zero-velocity", samples=1)
+    else:
+        model = Path(args.model)
+        man_path = model.with_suffix(".json")
+        if not model.is_file():
+            raise SystemExit(f"error: model file not found: {model}")
+        man = json.loads(man_path.read_text()) if man_path.exists() else {}
+        if man and man.get("dataset") != args.dataset:
+            raise SystemExit(f"error: {model} is a {man.get('dataset')} model, not {args.dataset}")
+        preset = get_preset("h36m-web" if args.dataset == "h36m" else "humaneva-web")
+        steps = args.steps or man.get("default_steps", preset.default_steps)
+        net = OrtNet(model, args.threads)
+        samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
+                                  sampler=args.sampler, batch_windows=args.batch_windows,
+                                  mod_test=man.get("mod_test", preset.mod_test))
+        preds = samples[:, :, H:]
+        row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=args.sampler,
+                   seed=args.seed)
+    gen_s = time.time() - t0
+    rows = [window_metrics(preds[w], proto.windows[w, H:], proto.mm_gt[w]) for w in range(len(preds))]
+    res = summarize(rows)
+    if args.baseline == "zero":
+        res["APD"] = 0.0
+    row.update(res)
+    row["seconds"] = round(time.time() - t0, 1)
+    row["sampling_seconds"] = round(gen_s, 1)
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", help="public/models/<id>.onnx")
+    ap.add_argument("--dataset", required=True, choices=sorted(DATASETS))
+    ap.add_argument("--samples", type=int, default=50)
+    ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
+    ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default="ddim")
+    ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
+    ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--batch-windows", type=int, default=64)
+    ap.add_argument("--data", help="folder with the data files (else $HUMANMAC_DATA or ../shared/data)")
+    ap.add_argument("--write-manifest", action="store_true", help="add the result to the model's manifest")
+    args = ap.parse_args(argv)
+    if not args.baseline and not args.model:
+        ap.error("give --model or --baseline zero")
+    try:
+        row = evaluate(args)
+    except DataError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    argv_used = sys.argv[1:] if argv is None else argv
+    row["command"] = "python -m export.evaluate " + " ".join(shlex.quote(a) for a in argv_used if a != "--write-manifest")
+    print(json.dumps(row), flush=True)
+    if args.write_manifest and args.model:
+        mp = Path(args.model).with_suffix(".json")
+        man = json.loads(mp.read_text())
+        keep = [m for m in man.get("metrics", [])
+                if (m.get("sampler"), m.get("steps"), m.get("samples"), m.get("every")) !=
+                (row["sampler"], row["steps"], row["samples"], row["every"])]
+        man["metrics"] = keep + [{k: row[k] for k in ("sampler", "steps", "samples", "windows", "every", "APD", "ADE",
+                                                     "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}]
+        mp.write_text(json.dumps(man, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

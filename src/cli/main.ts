@@ -1,0 +1,176 @@
+/**
+ * humanmac CLI:
+ *   npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh>
+ *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--seed 0]
+ *     [--start F[,F2,...]] [--mode predict|switch|control] [--target <file.json|file.bvh>]
+ *     [--parts left_arm,right_leg,...] [--backend node|wasm]
+ * --start: first frame of each observation window, counted at the model's fps.
+ * Errors: exit code 1 and one line naming the problem.
+ */
+import { existsSync, readFileSync, writeFileSync } from 'node:fs';
+import { basename, dirname, extname, join, resolve } from 'node:path';
+import { parseManifest, type Manifest } from '../manifest';
+import { createNoiseModel, type OrtRuntime } from '../ort';
+import { fromModelSpace, rootAt, toModelSpace } from '../pose';
+import { modelContext, predict, type WindowSpec } from '../predict';
+import { MODES, type Mode } from '../completion';
+import { nested, parseMotionJson, resampleClip, type PositionsClip } from '../motion-json';
+import { SAMPLERS, type SamplerKind } from '../sampler';
+import { importBvhClip, exportBvh } from './bvh-io';
+
+class CliError extends Error {}
+
+const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
+
+const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'seed', 'start', 'mode', 'target', 'parts', 'backend'];
+
+export function parseArgs(argv: string[]): Record<string, string> {
+  const [cmd, ...rest] = argv;
+  if (cmd !== 'predict') throw new CliError(cmd ? `unknown command "${cmd}"; ${USAGE}` : USAGE);
+  const out: Record<string, string> = {};
+  for (let i = 0; i < rest.length; i++) {
+    const a = rest[i];
+    if (!a.startsWith('--')) throw new CliError(`unexpected argument "${a}"; ${USAGE}`);
+    const key = a.slice(2);
+    if (!FLAGS.includes(key)) throw new CliError(`unknown option --${key}; valid: ${FLAGS.map((f) => `--${f}`).join(' ')}`);
+    const v = rest[++i];
+    if (v === undefined || v.startsWith('--')) throw new CliError(`option --${key} needs a value`);
+    out[key] = v;
+  }
+  for (const req of ['input', 'out']) if (!out[req]) throw new CliError(`missing --${req}; ${USAGE}`);
+  return out;
+}
+
+function intArg(v: string | undefined, name: string, def: number, min: number, max: number): number {
+  if (v === undefined) return def;
+  const n = Number(v);
+  if (!Number.isInteger(n) || n < min || n > max) throw new CliError(`--${name} must be an integer in [${min}, ${max}], got "${v}"`);
+  return n;
+}
+
+function readText(path: string, what: string): string {
+  if (!existsSync(path)) throw new CliError(`${what} not found: ${path}`);
+  return readFileSync(path, 'utf8');
+}
+
+export function defaultManifestPath(root: string): string {
+  const idx = join(root, 'public', 'models', 'index.json');
+  if (existsSync(idx)) {
+    const list = JSON.parse(readFileSync(idx, 'utf8')) as { models?: { manifest: string; default?: boolean }[] };
+    const d = list.models?.find((m) => m.default) ?? list.models?.[0];
+    if (d) return join(root, 'public', 'models', basename(d.manifest));
+  }
+  return join(root, 'public', 'models', 'h36m-web.json');
+}
+
+function loadClip(path: string, manifest: Manifest, what: string): PositionsClip {
+  const ext = extname(path).toLowerCase();
+  const text = readText(path, what);
+  if (ext === '.json') return resampleClip(parseMotionJson(text, manifest.joints, basename(path)), manifest.fps);
+  if (ext === '.bvh') return importBvhClip(text, manifest, basename(path));
+  throw new CliError(`${what} must be a .bvh or .json file: ${path}`);
+}
+
+async function loadRuntime(kind: string): Promise<OrtRuntime> {
+  if (kind === 'node') return (await import('onnxruntime-node')) as unknown as OrtRuntime;
+  if (kind === 'wasm') return (await import('onnxruntime-web')) as unknown as OrtRuntime;
+  throw new CliError(`--backend must be node or wasm, got "${kind}"`);
+}
+
+export async function run(argv: string[], log: (s: string) => void = console.log): Promise<void> {
+  const a = parseArgs(argv);
+  const root = resolve(dirname(new URL(import.meta.url).pathname), '..', '..');
+  const manPath = a.model ?? defaultManifestPath(root);
+  let manifest: Manifest;
+  try {
+    manifest = parseManifest(JSON.parse(readText(manPath, 'model manifest')), basename(manPath));
+  } catch (e) {
+    throw new CliError(e instanceof SyntaxError ? `model manifest ${manPath} is not valid JSON` : (e as Error).message);
+  }
+  const ctx = modelContext(manifest);
+  const { H, N, J } = ctx;
+  const K = intArg(a.samples, 'samples', 10, 1, 1000);
+  const steps = intArg(a.steps, 'steps', manifest.default_steps, 1, manifest.noise_steps);
+  if (manifest.noise_steps % steps) throw new CliError(`--steps must divide ${manifest.noise_steps}, got ${steps}`);
+  const seed = intArg(a.seed, 'seed', 0, 0, 2 ** 31 - 1);
+  const mode = (a.mode ?? 'predict') as Mode;
+  if (!MODES.includes(mode)) throw new CliError(`--mode must be one of ${MODES.join(', ')}, got "${a.mode}"`);
+  const sampler = (a.sampler ?? manifest.default_sampler) as SamplerKind;
+  if (!SAMPLERS.includes(sampler)) throw new CliError(`--sampler must be one of ${SAMPLERS.join(', ')}`);
+  const parts = a.parts ? a.parts.split(',').map((s) => s.trim()).filter(Boolean) : undefined;
+  if (parts) for (const p of parts) if (!(p in manifest.groups)) throw new CliError(`unknown body part "${p}"; valid: ${Object.keys(manifest.groups).join(', ')}`);
+  if (mode === 'control' && !parts?.length) throw new CliError('--mode control needs --parts');
+  const outExt = extname(a.out).toLowerCase();
+  if (outExt !== '.json' && outExt !== '.bvh') throw new CliError(`--out must end in .json or .bvh: ${a.out}`);
+
+  const clip = loadClip(a.input, manifest, 'input');
+  const starts = a.start ? a.start.split(',').map((s) => intArg(s, 'start', 0, 0, 1e9)) : [0];
+  for (const s of starts) {
+    if (s + H > clip.frames) throw new CliError(`input has ${clip.frames} frames at ${manifest.fps} fps; a window starting at ${s} needs ${s + H} (the observation is ${H} frames)`);
+  }
+  let target: Float64Array | undefined;
+  let refClip: PositionsClip | undefined;
+  if (mode === 'switch') {
+    if (!a.target) throw new CliError('--mode switch needs --target <file.json|file.bvh>');
+    const tc = loadClip(a.target, manifest, 'target');
+    const M = manifest.switch_frames;
+    const x = toModelSpace(tc.data, tc.frames, J);
+    target = new Float64Array(M * ctx.C);
+    for (let i = 0; i < M; i++) target.set(x.subarray(Math.min(i, tc.frames - 1) * ctx.C, (Math.min(i, tc.frames - 1) + 1) * ctx.C), i * ctx.C);
+  } else if (mode === 'control') {
+    refClip = a.target ? loadClip(a.target, manifest, 'target') : clip;
+  }
+  const windows: WindowSpec[] = starts.map((s) => {
+    const w: WindowSpec = { observed: toModelSpace(clip.data, H, J, s), target };
+    if (refClip) {
+      const rs = a.target ? 0 : s;
+      if (rs + N > refClip.frames) throw new CliError(`control needs a reference of ${N} frames from frame ${rs}; ${a.target ? 'the target' : 'the input'} has ${refClip.frames}`);
+      w.reference = toModelSpace(refClip.data, N, J, rs);
+    }
+    return w;
+  });
+  const ort = await loadRuntime(a.backend ?? 'node');
+  const bytes = new Uint8Array(readFileSync(join(dirname(manPath), manifest.onnx)));
+  const choice = a.backend === 'wasm'
+    ? { backend: 'wasm' as const, executionProviders: ['wasm'], threads: 1, reason: 'onnxruntime-web (WASM) in Node' }
+    : { backend: 'cpu' as const, executionProviders: ['cpu'], threads: 2, reason: 'onnxruntime-node' };
+  const model = await createNoiseModel(ort, bytes, manifest, choice);
+  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, seed });
+  await model.release();
+
+  const out = {
+    model: manifest.id, fps: manifest.fps, t_his: H, t_pred: manifest.t_pred, joints: manifest.joints, parents: manifest.parents,
+    mode, sampler, steps, seed, samples_per_window: K,
+    windows: starts.map((s, wi) => {
+      const root = rootAt(clip.data, s + H - 1, J);
+      const samples = Array.from({ length: K }, (_, k) => nested(fromModelSpace(res.motion, N, J, root, (wi * K + k) * N * ctx.C), N, J));
+      const w: Record<string, unknown> = { start: s, observed: nested(clip.data, H, J, s * J * 3), samples, conditioned: res.condUsed[wi] === 1 };
+      if (s + N <= clip.frames) w.ground_truth = nested(clip.data, manifest.t_pred, J, (s + H) * J * 3);
+      return w;
+    }),
+  };
+  if (outExt === '.json') {
+    writeFileSync(a.out, JSON.stringify(out));
+    log(`wrote ${a.out}: ${starts.length} window(s) x ${K} samples, ${steps} ${sampler} steps`);
+  } else {
+    const files: string[] = [];
+    const stem = a.out.slice(0, -4);
+    out.windows.forEach((w, wi) => {
+      (w.samples as number[][][][]).forEach((smp, k) => {
+        const f = `${stem}${wi ? `.w${wi}` : ''}${k ? `.${k}` : ''}.bvh`;
+        writeFileSync(f, exportBvh(smp, manifest));
+        files.push(f);
+      });
+    });
+    log(`wrote ${files.length} BVH file(s): ${files[0]}${files.length > 1 ? ` ... ${files[files.length - 1]}` : ''}`);
+  }
+}
+
+const isMain = process.argv[1] && resolve(process.argv[1]) === resolve(new URL(import.meta.url).pathname);
+if (isMain) {
+  run(process.argv.slice(2)).catch((e: unknown) => {
+    const msg = e instanceof Error ? e.message : String(e);
+    console.error(`error: ${msg.split('\n')[0]}`);
+    process.exit(1);
+  });
+}

@@ -1,0 +1,96 @@
+/**
+ * Vite config for the HumanMAC web app (index.html + web/).
+ *
+ * - Cross-origin isolation (COOP/COEP) on the dev and preview servers, so
+ *   onnxruntime-web's WASM backend can use threads (SharedArrayBuffer).
+ * - onnxruntime-web's .mjs/.wasm runtime files are served from
+ *   node_modules/onnxruntime-web/dist under <base>ort/ in dev and copied there
+ *   in the build (the worker sets ort.env.wasm.wasmPaths to that folder).
+ * - `virtual:examples` lists public/examples/<model-id>/*.json at build time, so
+ *   new example files need no index to be kept by hand.
+ */
+import { createReadStream, existsSync, readFileSync, readdirSync, statSync } from 'node:fs';
+import { join, resolve } from 'node:path';
+import { type Plugin, defineConfig } from 'vite';
+
+const ROOT = import.meta.dirname;
+const ORT_DIST = resolve(ROOT, 'node_modules/onnxruntime-web/dist');
+/** The runtime files the WebGPU build of onnxruntime-web loads (it also runs the WASM EP). */
+const ORT_FILES = /^ort-wasm-simd-threaded\.asyncify\.(mjs|wasm)$/;
+
+const isolation = {
+  'Cross-Origin-Opener-Policy': 'same-origin',
+  'Cross-Origin-Embedder-Policy': 'require-corp',
+  'Cross-Origin-Resource-Policy': 'same-origin',
+};
+
+function ortRuntime(): Plugin {
+  let base = '/';
+  return {
+    name: 'humanmac:ort-runtime',
+    configResolved(c) {
+      base = c.base;
+    },
+    configureServer(server) {
+      const prefix = `${base.startsWith('/') ? base : '/'}ort/`;
+      server.middlewares.use((req, res, next) => {
+        const url = (req.url ?? '').split('?')[0];
+        if (!url.startsWith(prefix)) return next();
+        const name = url.slice(prefix.length);
+        if (!ORT_FILES.test(name)) return next();
+        const file = join(ORT_DIST, name);
+        res.setHeader('Content-Type', name.endsWith('.wasm') ? 'application/wasm' : 'text/javascript');
+        res.setHeader('Content-Length', String(statSync(file).size));
+        for (const [k, v] of Object.entries(isolation)) res.setHeader(k, v);
+        createReadStream(file).pipe(res);
+      });
+    },
+    generateBundle() {
+      for (const name of readdirSync(ORT_DIST)) {
+        if (ORT_FILES.test(name)) this.emitFile({ type: 'asset', fileName: `ort/${name}`, source: readFileSync(join(ORT_DIST, name)) });
+      }
+    },
+  };
+}
+
+function examplesIndex(): Plugin {
+  const id = 'virtual:examples';
+  const resolved = '\0' + id;
+  return {
+    name: 'humanmac:examples',
+    resolveId: (s) => (s === id ? resolved : undefined),
+    load(s) {
+      if (s !== resolved) return;
+      const dir = resolve(ROOT, 'public/examples');
+      const index: Record<string, { name: string; file: string }[]> = {};
+      if (existsSync(dir)) {
+        for (const model of readdirSync(dir).sort()) {
+          if (!statSync(join(dir, model)).isDirectory()) continue;
+          index[model] = readdirSync(join(dir, model))
+            .filter((f) => f.endsWith('.json'))
+            .sort()
+            .map((f) => ({ name: f.replace(/\.json$/, ''), file: `examples/${model}/${f}` }));
+        }
+      }
+      return `export default ${JSON.stringify(index)};`;
+    },
+  };
+}
+
+export default defineConfig({
+  root: ROOT,
+  base: './',
+  publicDir: 'public',
+  plugins: [ortRuntime(), examplesIndex()],
+  optimizeDeps: { exclude: ['onnxruntime-web'] },
+  worker: { format: 'es' },
+  server: { headers: isolation },
+  preview: { headers: isolation },
+  build: {
+    target: 'es2022',
+    outDir: 'dist',
+    emptyOutDir: true,
+    chunkSizeWarningLimit: 2000,
+    assetsInlineLimit: 0,
+  },
+});

@@ -1,0 +1,98 @@
+/**
+ * Messages between the page and the inference worker (web/worker.ts).
+ * In: `{type: 'load' | 'predict' | 'cancel'}`. Out: `{status: ...}`.
+ * Motions travel as transferred typed arrays.
+ */
+import type { Manifest } from '../src/manifest';
+import type { Mode } from '../src/completion';
+import type { SamplerKind } from '../src/sampler';
+
+export interface LoadMessage {
+  type: 'load';
+  /** Absolute URL of the .onnx file. */
+  modelUrl: string;
+  manifest: Manifest;
+  /** Absolute URL of the folder holding onnxruntime's .mjs/.wasm files. */
+  ortBase: string;
+  wantWebGPU: boolean;
+  /** Rows of the warm-up call (the default sample count). */
+  warmupBatch: number;
+}
+
+export interface PredictWindow {
+  /** Model space [H][C]. */
+  observed: Float64Array;
+  /** Switch: [M][C]. */
+  target?: Float64Array;
+  /** Control: [N][C]. */
+  reference?: Float64Array;
+}
+
+export interface PredictMessage {
+  type: 'predict';
+  id: number;
+  window: PredictWindow;
+  mode: Mode;
+  parts?: string[];
+  samples: number;
+  steps: number;
+  sampler: SamplerKind;
+  seed: number;
+}
+
+export interface CancelMessage {
+  type: 'cancel';
+  id: number;
+}
+
+export type WorkerIn = LoadMessage | PredictMessage | CancelMessage;
+
+export interface LoadingOut {
+  status: 'loading';
+  phase: 'download' | 'cache' | 'verify' | 'session' | 'warmup';
+  loaded: number;
+  /** 0 when unknown. */
+  total: number;
+}
+
+export interface ReadyOut {
+  status: 'ready';
+  backend: string;
+  reason: string;
+  threads: number;
+  fromCache: boolean;
+  warmupMs: number;
+  loadMs: number;
+}
+
+export interface ProgressOut {
+  status: 'progress';
+  id: number;
+  step: number;
+  steps: number;
+}
+
+export interface DoneOut {
+  status: 'done';
+  id: number;
+  /** [K][N][C] model space. */
+  motion: Float64Array;
+  samples: number;
+  ms: number;
+  condUsed: number[];
+}
+
+export interface CancelledOut {
+  status: 'cancelled';
+  id: number;
+}
+
+export interface ErrorOut {
+  status: 'error';
+  /** Which request failed: 'load' or a prediction id. */
+  during: 'load' | 'predict';
+  id?: number;
+  message: string;
+}
+
+export type WorkerOut = LoadingOut | ReadyOut | ProgressOut | DoneOut | CancelledOut | ErrorOut;

@@ -1,0 +1,244 @@
+/// <reference lib="webworker" />
+/**
+ * The inference worker: owns onnxruntime, the model session and the sampler.
+ * The page never runs the network. One prediction at a time; a new request or
+ * a cancel aborts the running one between steps.
+ */
+import * as ort from 'onnxruntime-web/webgpu';
+import { ModelError, type OrtNoiseModel, chooseBackend, createNoiseModel, verifyModelBytes } from '../src/ort';
+import type { Manifest } from '../src/manifest';
+import { type ModelContext, modelContext, predict } from '../src/predict';
+import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protocol';
+
+declare const self: DedicatedWorkerGlobalScope;
+
+const CACHE_NAME = 'humanmac-models-v1';
+
+let model: OrtNoiseModel | null = null;
+let ctx: ModelContext | null = null;
+let running: { id: number; ctrl: AbortController } | null = null;
+let loadToken = 0;
+
+function post(msg: WorkerOut, transfer: Transferable[] = []): void {
+  self.postMessage(msg, transfer);
+}
+
+function errorText(e: unknown): string {
+  if (e instanceof Error) return e.message;
+  if (typeof e === 'string') return e;
+  try {
+    return JSON.stringify(e);
+  } catch {
+    return String(e);
+  }
+}
+
+/** Let queued messages (cancel) in between sampler steps: a macrotask without setTimeout's clamping. */
+const channel = new MessageChannel();
+const waiting: (() => void)[] = [];
+channel.port1.onmessage = () => waiting.shift()?.();
+function yieldToEvents(): Promise<void> {
+  return new Promise((r) => {
+    waiting.push(r);
+    channel.port2.postMessage(0);
+  });
+}
+
+async function readWithProgress(res: Response, expected: number, onProgress: (loaded: number, total: number) => void): Promise<Uint8Array> {
+  const total = Number(res.headers.get('Content-Length')) || expected || 0;
+  if (!res.body) {
+    const buf = new Uint8Array(await res.arrayBuffer());
+    onProgress(buf.byteLength, buf.byteLength);
+    return buf;
+  }
+  const reader = res.body.getReader();
+  let out = new Uint8Array(Math.max(total, 1 << 20));
+  let loaded = 0;
+  let last = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    if (loaded + value.byteLength > out.byteLength) {
+      const bigger = new Uint8Array(Math.max(out.byteLength * 2, loaded + value.byteLength));
+      bigger.set(out.subarray(0, loaded));
+      out = bigger;
+    }
+    out.set(value, loaded);
+    loaded += value.byteLength;
+    const now = performance.now();
+    if (now - last > 50) {
+      last = now;
+      onProgress(loaded, total);
+    }
+  }
+  onProgress(loaded, total || loaded);
+  return loaded === out.byteLength ? out : out.slice(0, loaded);
+}
+
+async function openCache(): Promise<Cache | null> {
+  try {
+    if (typeof caches === 'undefined') return null;
+    return await caches.open(CACHE_NAME);
+  } catch {
+    return null; // e.g. an opaque origin or storage disabled
+  }
+}
+
+/** Model bytes: from Cache Storage when there (keyed by sha256), else downloaded, verified and cached. */
+async function fetchModel(url: string, manifest: Manifest, token: number): Promise<{ bytes: Uint8Array; fromCache: boolean }> {
+  const cache = await openCache();
+  const key = new URL(url);
+  key.searchParams.set('sha256', manifest.sha256);
+  if (cache) {
+    try {
+      const hit = await cache.match(key.href);
+      if (hit) {
+        post({ status: 'loading', phase: 'cache', loaded: 0, total: manifest.bytes });
+        const bytes = new Uint8Array(await hit.arrayBuffer());
+        try {
+          await verifyModelBytes(bytes, manifest);
+          return { bytes, fromCache: true };
+        } catch {
+          await cache.delete(key.href); // damaged entry: download again
+        }
+      }
+    } catch {
+      /* fall through to the network */
+    }
+  }
+  let res: Response;
+  try {
+    res = await fetch(url);
+  } catch (e) {
+    throw new ModelError(`could not download ${manifest.onnx}: ${errorText(e)}`);
+  }
+  if (!res.ok) throw new ModelError(`could not download ${manifest.onnx}: HTTP ${res.status} ${res.statusText}`);
+  const bytes = await readWithProgress(res, manifest.bytes, (loaded, total) => {
+    if (token === loadToken) post({ status: 'loading', phase: 'download', loaded, total });
+  });
+  post({ status: 'loading', phase: 'verify', loaded: bytes.byteLength, total: bytes.byteLength });
+  await verifyModelBytes(bytes, manifest);
+  if (cache) {
+    try {
+      await cache.put(key.href, new Response(bytes.slice().buffer, { headers: { 'Content-Type': 'application/octet-stream' } }));
+    } catch {
+      /* quota: run without the cache */
+    }
+  }
+  return { bytes, fromCache: false };
+}
+
+async function load(msg: LoadMessage): Promise<void> {
+  const token = ++loadToken;
+  running?.ctrl.abort();
+  const t0 = performance.now();
+  const old = model;
+  model = null;
+  ctx = null;
+  if (old) await old.release().catch(() => undefined);
+  ort.env.wasm.wasmPaths = msg.ortBase;
+  ort.env.wasm.proxy = false;
+  ort.env.logLevel = 'error';
+  const manifest = msg.manifest;
+  post({ status: 'loading', phase: 'download', loaded: 0, total: manifest.bytes });
+  const { bytes, fromCache } = await fetchModel(msg.modelUrl, manifest, token);
+  if (token !== loadToken) return;
+  const gpu = (self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }).gpu;
+  let hasAdapter: boolean | undefined;
+  if (msg.wantWebGPU && gpu) {
+    try {
+      hasAdapter = (await gpu.requestAdapter()) != null;
+    } catch {
+      hasAdapter = false;
+    }
+  }
+  let choice = chooseBackend({
+    wantWebGPU: msg.wantWebGPU,
+    hasWebGPU: !!gpu,
+    hasAdapter,
+    crossOriginIsolated: self.crossOriginIsolated,
+    hardwareConcurrency: self.navigator.hardwareConcurrency,
+  });
+  post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
+  let m: OrtNoiseModel;
+  try {
+    m = await createNoiseModel(ort, bytes, manifest, choice, { skipVerify: true });
+  } catch (e) {
+    if (choice.backend !== 'webgpu') throw e;
+    const wasm = chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: self.crossOriginIsolated, hardwareConcurrency: self.navigator.hardwareConcurrency });
+    choice = { ...wasm, reason: `WebGPU failed to start (${errorText(e).slice(0, 160)}); using ${wasm.reason}` };
+    m = await createNoiseModel(ort, bytes, manifest, choice, { skipVerify: true });
+  }
+  if (token !== loadToken) {
+    await m.release();
+    return;
+  }
+  post({ status: 'loading', phase: 'warmup', loaded: bytes.byteLength, total: bytes.byteLength });
+  const w0 = performance.now();
+  const B = Math.max(1, msg.warmupBatch);
+  const LC = manifest.n_pre * manifest.channels;
+  await m.eps(new Float32Array(B * LC), new Int32Array(B).fill(manifest.noise_steps - 1), new Float32Array(B * LC), new Float32Array(B).fill(1), B);
+  const warmupMs = performance.now() - w0;
+  if (token !== loadToken) {
+    await m.release();
+    return;
+  }
+  model = m;
+  ctx = modelContext(manifest);
+  post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, warmupMs, loadMs: performance.now() - t0 });
+}
+
+async function run(msg: PredictMessage): Promise<void> {
+  if (!model || !ctx) {
+    post({ status: 'error', during: 'predict', id: msg.id, message: 'the model is not loaded yet' });
+    return;
+  }
+  running?.ctrl.abort();
+  const ctrl = new AbortController();
+  const job = { id: msg.id, ctrl };
+  running = job;
+  const t0 = performance.now();
+  try {
+    const res = await predict(model, ctx, {
+      windows: [msg.window],
+      mode: msg.mode,
+      parts: msg.parts,
+      samples: msg.samples,
+      steps: msg.steps,
+      sampler: msg.sampler,
+      seed: msg.seed,
+      signal: ctrl.signal,
+      onStep: async ({ step, steps }) => {
+        post({ status: 'progress', id: msg.id, step: step + 1, steps });
+        await yieldToEvents();
+      },
+    });
+    const motion = res.motion;
+    post({ status: 'done', id: msg.id, motion, samples: msg.samples, ms: performance.now() - t0, condUsed: res.condUsed }, [motion.buffer]);
+  } catch (e) {
+    if (ctrl.signal.aborted) post({ status: 'cancelled', id: msg.id });
+    else post({ status: 'error', during: 'predict', id: msg.id, message: errorText(e) });
+  } finally {
+    if (running === job) running = null;
+  }
+}
+
+self.onmessage = (e: MessageEvent<WorkerIn>) => {
+  const msg = e.data;
+  switch (msg.type) {
+    case 'load':
+      load(msg).catch((err) => post({ status: 'error', during: 'load', message: errorText(err) }));
+      break;
+    case 'predict':
+      void run(msg);
+      break;
+    case 'cancel':
+      if (running && running.id === msg.id) running.ctrl.abort();
+      break;
+  }
+};
+
+self.addEventListener('unhandledrejection', (e) => {
+  e.preventDefault();
+  post({ status: 'error', during: 'predict', message: errorText(e.reason) });
+});
