@@ -40,8 +40,8 @@ GROUPS = {"h36m": H36M_GROUPS, "humaneva": HUMANEVA_GROUPS}
 BONE_LENGTHS = {
     "h36m": [0.0, 0.1345, 0.4499, 0.4459, 0.1345, 0.4499, 0.4459, 0.2393, 0.2554, 0.1163, 0.115,
              0.1493, 0.2804, 0.2496, 0.1493, 0.2804, 0.2496],
-    "humaneva": [0.0, 0.4805, 0.1694, 0.2935, 0.2763, 0.1899, 0.2924, 0.2825, 0.0685, 0.4129, 0.4068,
-                 0.0685, 0.4254, 0.3937, 0.3192],
+    "humaneva": [0.0, 0.4723, 0.1696, 0.2904, 0.2735, 0.1868, 0.289, 0.2804, 0.0688, 0.4107, 0.4051,
+                 0.0688, 0.4235, 0.3921, 0.3188],
 }
 
 H36M_TRAIN = ["S1", "S5", "S6", "S7", "S8"]
@@ -68,7 +68,7 @@ def load_npz(dataset: str, override: str | os.PathLike | None = None) -> dict[st
     try:
         with np.load(path, allow_pickle=False) as z:
             out = {k: np.asarray(z[k], dtype=np.float32) for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+    except Exception as e:   # zipfile, zlib, tokenize, ValueError...: all mean a damaged file
         raise DataError(f"data file unreadable: {path}: {e} ({hint})") from e
     joints = len(SKELETONS[dataset][0])
     for k, v in out.items():
@@ -117,6 +117,9 @@ def test_windows(test: dict[str, np.ndarray], n_frames: int, step: int) -> np.nd
         seq = test[key]
         for s in range(0, seq.shape[0] - n_frames, step):
             out.append(seq[s:s + n_frames])
+    if not out:
+        C = next(iter(test.values())).shape[1] if test else 0
+        return np.zeros((0, n_frames, C), np.float32)
     return np.stack(out).astype(np.float32)
 
 

@@ -29,8 +29,8 @@ def cosine_alpha_bar(T: int = 1000, s: float = 0.008) -> np.ndarray:
 def ddim_timesteps(steps: int, T: int = 1000) -> tuple[np.ndarray, np.ndarray]:
     """(timesteps, previous timesteps) in increasing order, e.g. 100 ->
     [1, 11, ..., 991] and [0, 1, 11, ..., 981]."""
-    if steps <= 0 or T % steps:
-        raise ValueError(f"steps must divide {T}, got {steps}")
+    if steps <= 0 or steps >= T or T % steps:
+        raise ValueError(f"steps must divide {T} and be less than it, got {steps}")
     c = T // steps
     seq = np.arange(0, T, c) + 1
     prev = np.concatenate([[0], seq[:-1]])

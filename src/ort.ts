@@ -12,7 +12,7 @@ import type { NoiseModel } from './sampler';
 export interface OrtRuntime {
   InferenceSession: { create(bytes: Uint8Array, options?: OrtTypes.InferenceSession.SessionOptions): Promise<OrtTypes.InferenceSession> };
   Tensor: typeof OrtTypes.Tensor;
-  env?: { wasm?: { numThreads?: number; simd?: boolean; proxy?: boolean; wasmPaths?: unknown } };
+  env?: { wasm?: { numThreads?: number; proxy?: boolean; wasmPaths?: unknown } };
 }
 
 export class ModelError extends Error {

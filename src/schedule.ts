@@ -25,7 +25,8 @@ export interface TimeGrid {
 }
 
 export function ddimTimesteps(steps: number, T = 1000): TimeGrid {
-  if (!Number.isInteger(steps) || steps <= 0 || T % steps !== 0) throw new RangeError(`steps must be a positive divisor of ${T}, got ${steps}`);
+  // steps = T would need alpha_bar[T], which does not exist (the grid starts at t = 1)
+  if (!Number.isInteger(steps) || steps <= 0 || steps >= T || T % steps !== 0) throw new RangeError(`steps must be a divisor of ${T} below ${T}, got ${steps}`);
   const c = T / steps;
   const t: number[] = [];
   for (let i = 0; i < T; i += c) t.push(i + 1);
@@ -35,6 +36,6 @@ export function ddimTimesteps(steps: number, T = 1000): TimeGrid {
 /** Step counts that divide T, for the UI. */
 export function validStepCounts(T = 1000): number[] {
   const out: number[] = [];
-  for (let s = 1; s <= T; s++) if (T % s === 0) out.push(s);
+  for (let s = 1; s < T; s++) if (T % s === 0) out.push(s);
   return out;
 }

@@ -101,10 +101,10 @@ export function matrixToEuler(m: Mat3, order: EulerOrder): Vec3 {
   // parity +1 for cyclic orders (XYZ, YZX, ZXY), -1 otherwise
   const s = (j - i + 3) % 3 === 1 ? 1 : -1;
   const at = (r: number, c: number): number => m[r * 3 + c];
-  const sb = Math.max(-1, Math.min(1, s * at(i, k)));
-  const b = Math.asin(sb);
+  const cb = Math.hypot(at(i, i), at(i, j));
+  const b = Math.atan2(s * at(i, k), cb);
   let a: number, c: number;
-  if (Math.abs(sb) < 1 - 1e-12) {
+  if (cb > 1e-12) {
     a = Math.atan2(-s * at(j, k), at(k, k));
     c = Math.atan2(-s * at(i, j), at(i, i));
   } else {

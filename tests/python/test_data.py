@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import io
 import struct
+import tokenize
 import zipfile
+import zlib
 
 import numpy as np
 import pytest
@@ -12,7 +14,8 @@ import pytest
 from conftest import ROOT
 from export.data import (BONE_LENGTHS, FILES, H36M_PARENTS, H36M_TEST, H36M_TRAIN, HUMANEVA_PARENTS,
                          SKELETONS, DataError, TrainSampler, augment_batch, data_dir, load_npz,
-                         multimodal_gt, test_windows, to_model_space)
+                         multimodal_gt, to_model_space)
+from export.data import test_windows as make_test_windows   # not a test: keep it out of collection
 from export.metrics import summarize, window_metrics
 
 # ------------------------------------------------------------- model space --
@@ -44,7 +47,7 @@ def _seq(T, tag, C=3):
 
 @pytest.mark.parametrize("extra,count", [(1, 1), (25, 1), (26, 2), (50, 1 + 1), (51, 3)])
 def test_test_windows_starts(extra, count):
-    w = test_windows({"a": _seq(N + extra, 1)}, N, STEP)
+    w = make_test_windows({"a": _seq(N + extra, 1)}, N, STEP)
     assert w.shape == (count, N, 3)
     # starts range(0, T - N, step): T - N itself is never a start
     assert w[:, 0, 0].tolist() == [1000 + s for s in range(0, extra, STEP)]
@@ -53,16 +56,14 @@ def test_test_windows_starts(extra, count):
 
 def test_test_windows_count_over_sequences():
     test = {"a": _seq(N, 1), "b": _seq(N + 1, 2), "c": _seq(N + 25, 3), "d": _seq(N + 26, 4)}
-    w = test_windows(test, N, STEP)
+    w = make_test_windows(test, N, STEP)
     # T = N: 0, N+1: 1, N+25: 1, N+26: 2 windows; sequences in sorted key order
     assert w.shape == (4, N, 3)
     assert w[:, 0, 0].tolist() == [2000, 3000, 4000, 4025]
 
 
-@pytest.mark.xfail(strict=True, reason="export/data.py test_windows: np.stack([]) raises ValueError "
-                   "when no sequence is longer than N; it should return an empty [0, N, C] array")
 def test_test_windows_empty_when_all_too_short():
-    w = test_windows({"a": _seq(N, 1), "b": _seq(N - 10, 2)}, N, STEP)
+    w = make_test_windows({"a": _seq(N, 1), "b": _seq(N - 10, 2)}, N, STEP)
     assert w.shape == (0, N, 3)
 
 
@@ -206,7 +207,7 @@ def test_load_npz_corrupt_file_raises_dataerror(kind, tmp_path):
     data = {"garbage": bytes(np.random.default_rng(0).integers(0, 256, 2000, dtype=np.uint8)),
             "empty": b"",
             "truncated": good[:len(good) // 2],
-            "bad-crc": good[:100] + b"\x55" * 40 + good[140:],
+            "bad-crc": good[:1000] + b"\x55" * 40 + good[1040:],      # inside the array data
             "wrong-shape": _good_npz(joints=16)}[kind]
     path.write_bytes(data)
     with pytest.raises(DataError) as ei:
@@ -214,14 +215,24 @@ def test_load_npz_corrupt_file_raises_dataerror(kind, tmp_path):
     assert str(path) in str(ei.value)
 
 
-@pytest.mark.xfail(strict=True, reason="export/data.py load_npz (line 71) does not catch zlib.error: a "
-                   "corrupt deflate stream in a compressed .npz escapes as zlib.error instead of DataError")
+LOAD_NPZ_BUG = ("export/data.py load_npz (line 71) catches only OSError/ValueError/BadZipFile/EOFError; "
+                "other read failures of a corrupt file escape instead of DataError")
+
+
 def test_load_npz_corrupt_deflate_stream_raises_dataerror(tmp_path):
     b = bytearray(_good_npz(compressed=True))
     zi = zipfile.ZipFile(io.BytesIO(bytes(b))).infolist()[0]
     n, e = struct.unpack("<HH", b[zi.header_offset + 26:zi.header_offset + 30])
     b[zi.header_offset + 30 + n + e] = 0x07          # deflate block header BTYPE = 11 (invalid)
     (tmp_path / FILES["h36m"]).write_bytes(bytes(b))
+    with pytest.raises(DataError):
+        load_npz("h36m", tmp_path)
+
+
+def test_load_npz_corrupt_npy_header_raises_dataerror(tmp_path):
+    good = _good_npz()
+    i = good.index(b"{'descr'")
+    (tmp_path / FILES["h36m"]).write_bytes(good[:i + 26] + b"\x55" * 40 + good[i + 66:])
     with pytest.raises(DataError):
         load_npz("h36m", tmp_path)
 
@@ -306,9 +317,5 @@ def test_bone_lengths_h36m(h36m_protocol):
 
 
 @pytest.mark.data
-@pytest.mark.xfail(strict=True, reason="export/data.py BONE_LENGTHS['humaneva'] is the mean over every "
-                   "'Train/' sequence of the file, including the excluded 'Train/S3/Walking 1 chunk0/2' and "
-                   "the sequences shorter than N; over the protocol's training split it is off by up to 8 mm "
-                   "(Thorax 0.4805 vs 0.4725)")
 def test_bone_lengths_humaneva(humaneva_protocol):
     _check_bone_lengths("humaneva", humaneva_protocol[0])

@@ -149,9 +149,6 @@ def test_ddim_timesteps_stay_inside_schedule(steps):
     assert np.all(prev < seq) and prev[0] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="export/diffusion.py ddim_timesteps accepts steps=1000 (it divides T) "
-                   "but returns t = 1..1000; alpha_bar is indexed 0..999, so sample_ddim/sample_dpmpp_2m "
-                   "raise IndexError at t = 1000")
 def test_ddim_timesteps_1000_is_rejected_or_in_range():
     try:
         seq, _ = ddim_timesteps(1000)

@@ -1,0 +1,48 @@
+/** Shared by the Node and browser benchmarks: time one prediction, split into network and the rest. */
+import type { Manifest } from '../src/manifest';
+import { modelContext, predict } from '../src/predict';
+import type { NoiseModel, SamplerKind } from '../src/sampler';
+
+export interface BenchRow {
+  runtime: string;
+  sampler: SamplerKind;
+  K: number;
+  steps: number;
+  total_ms: number;
+  per_step_ms: number;
+  net_ms: number;
+  outside_share: number;
+}
+
+export const CONFIGS: { K: number; steps: number; sampler: SamplerKind }[] = [];
+for (const K of [1, 10, 50]) for (const steps of [100, 20, 10]) CONFIGS.push({ K, steps, sampler: 'ddim' });
+
+/** A synthetic observation: the rest pose from bone lengths, slightly moving (no data clip). */
+export function syntheticObservation(m: Manifest): Float64Array {
+  const H = m.t_his, C = m.channels;
+  const x = new Float64Array(H * C);
+  for (let f = 0; f < H; f++) for (let c = 0; c < C; c++) x[f * C + c] = 0.2 * Math.sin(0.7 * c + 0.1 * f) + (c % 3 === 2 ? -0.3 : 0);
+  return x;
+}
+
+export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, K: number, steps: number, sampler: SamplerKind, reps = 1): Promise<BenchRow> {
+  let net = 0;
+  const timed: NoiseModel = {
+    async eps(x, t, c, cm, B) {
+      const t0 = performance.now();
+      const r = await model.eps(x, t, c, cm, B);
+      net += performance.now() - t0;
+      return r;
+    },
+  };
+  const ctx = modelContext(m);
+  const observed = syntheticObservation(m);
+  // warm-up (session kernels, allocations)
+  await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps: 10, sampler, seed: 1 });
+  net = 0;
+  const t0 = performance.now();
+  for (let r = 0; r < reps; r++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, seed: r });
+  const total = (performance.now() - t0) / reps;
+  net /= reps;
+  return { runtime, sampler, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: net, outside_share: (total - net) / total };
+}

@@ -1,0 +1,25 @@
+/** One Node runtime of `npm run bench` (separate process: ORT-web's thread count is fixed at first use). */
+import { readFileSync } from 'node:fs';
+import { dirname, join } from 'node:path';
+import { parseManifest } from '../src/manifest';
+import { createNoiseModel, type OrtRuntime, type BackendChoice } from '../src/ort';
+import { CONFIGS, timePrediction } from './common';
+
+async function main() {
+  const [runtime, threadsArg, manPath, only] = process.argv.slice(2);
+  const threads = Number(threadsArg);
+  const man = parseManifest(JSON.parse(readFileSync(manPath, 'utf8')), manPath);
+  const bytes = new Uint8Array(readFileSync(join(dirname(manPath), man.onnx)));
+  const ort = (runtime === 'node' ? await import('onnxruntime-node') : await import('onnxruntime-web')) as unknown as OrtRuntime;
+  const choice: BackendChoice = runtime === 'node'
+    ? { backend: 'cpu', executionProviders: ['cpu'], threads, reason: 'bench' }
+    : { backend: 'wasm', executionProviders: ['wasm'], threads, reason: 'bench' };
+  const model = await createNoiseModel(ort, bytes, man, choice);
+  const name = runtime === 'node' ? `node-ort-node-${threads}t` : `node-ort-web-wasm-${threads}t`;
+  for (const c of CONFIGS) {
+    if (only && !only.split(',').includes(`${c.K}x${c.steps}`)) continue;
+    console.log(JSON.stringify(await timePrediction(name, model, man, c.K, c.steps, c.sampler)));
+  }
+  await model.release();
+}
+main().catch((e) => { console.error(`error: ${e instanceof Error ? e.message : e}`); process.exit(1); });

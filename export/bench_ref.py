@@ -1,0 +1,81 @@
+"""The Python reference sampler (PyTorch) timed like `npm run bench` times the app.
+
+    python -m export.bench_ref --model public/models/h36m-web.onnx [--threads 2] [--configs 10x100,...]
+
+Prints one JSON line per configuration (K samples x steps, one window).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import get_preset
+from .diffusion import Completion, TorchDCT, completion_inputs, cosine_alpha_bar, pad_observation, sample_ddim
+from .onnx_export import torch_from_onnx
+
+CONFIGS = [(K, s) for K in (1, 10, 50) for s in (100, 20, 10)]
+
+
+def synthetic_observation(H: int, C: int) -> np.ndarray:
+    f = np.arange(H)[:, None]
+    c = np.arange(C)[None]
+    return 0.2 * np.sin(0.7 * c + 0.1 * f) + np.where(c % 3 == 2, -0.3, 0.0)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", required=True)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--configs", default="")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    man = json.loads(Path(args.model).with_suffix(".json").read_text())
+    preset = get_preset(man["training"].get("preset", f"{man['dataset']}-web"))
+    net = torch_from_onnx(Path(args.model), preset)
+    cfg = preset.dataset
+    N, L, C, H = cfg.n_frames, cfg.n_pre, cfg.channels, cfg.t_his
+    dct = TorchDCT(N, L)
+    ab = cosine_alpha_bar(preset.noise_steps)
+    obs = synthetic_observation(H, C)
+    known, mask, _ = completion_inputs(obs, N)
+    only = set(args.configs.split(",")) if args.configs else None
+    for K, steps in CONFIGS:
+        if only and f"{K}x{steps}" not in only:
+            continue
+        y_known = dct.forward(torch.tensor(known, dtype=torch.float32)[None].repeat(K, 1, 1))
+        cond = dct.forward(torch.tensor(pad_observation(obs, N), dtype=torch.float32)[None].repeat(K, 1, 1))
+        comp = Completion(y_known, torch.tensor(mask, dtype=torch.float32)[None].repeat(K, 1, 1))
+        spent = {"net": 0.0}
+
+        def timed(x, t, c, m):
+            t0 = time.perf_counter()
+            out = net(x, t, c, m)
+            spent["net"] += time.perf_counter() - t0
+            return out
+
+        def run(s):
+            g = torch.Generator().manual_seed(0)
+            x_T = torch.randn((K, L, C), generator=g)
+            z = torch.randn((s, K, L, C), generator=g)
+            with torch.inference_mode():
+                sample_ddim(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L)
+
+        run(10)
+        spent["net"] = 0.0
+        t0 = time.perf_counter()
+        run(steps)
+        total = (time.perf_counter() - t0) * 1000
+        net_ms = spent["net"] * 1000
+        print(json.dumps({"runtime": f"python-torch-{args.threads}t", "sampler": "ddim", "K": K, "steps": steps,
+                          "total_ms": total, "per_step_ms": total / steps, "net_ms": net_ms,
+                          "outside_share": (total - net_ms) / total}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
