@@ -106,7 +106,11 @@ _register(Preset(
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(10, 14, 17, 19), gamma=0.5, mod_train=1.0, bf16=True,
                       eval_windows_every=5),
-    mod_test=0.5,
+    # Deviation: the reference samples HumanEva-I with mod_test = 0.5, but with
+    # mod_train = 1.0 the net never learns the unconditioned case, and those
+    # samples are far off (measured: ADE 0.70 vs 0.23 conditioned, K=50, every
+    # 5th window at 13.7k iterations). The web model always conditions.
+    mod_test=1.0,
     notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),

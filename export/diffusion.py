@@ -26,6 +26,37 @@ def cosine_alpha_bar(T: int = 1000, s: float = 0.008) -> np.ndarray:
     return np.cumprod(1 - beta)
 
 
+GRIDS = ("uniform", "quadratic")
+
+
+def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
+              alpha_bar: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps, previous timesteps), increasing; a step goes t[i] -> prev[i].
+
+    uniform: the reference's DDIM grid (steps must divide T). quadratic: t grows
+    as (k/S)^2 from 0 to the reference's top step 991 (denser at low noise; t=999,
+    where alpha_bar = 2.4e-9, would amplify float32 errors 20000-fold in x0). (A grid uniform in log-SNR
+    was tried and dropped: the clipped cosine schedule's alpha_bar[999] is so
+    small that it spends most steps at t > 940.)"""
+    if kind == "uniform":
+        return ddim_timesteps(steps, T)
+    top = round(0.991 * T)
+    if not 0 < steps < top:
+        raise ValueError(f"steps must be in 1..{top - 1}, got {steps}")
+    k = np.arange(steps + 1) / steps
+    if kind == "quadratic":
+        p = k ** 2 * top
+    else:
+        raise ValueError(f"unknown time grid {kind!r}; valid: {', '.join(GRIDS)}")
+    pts = np.round(p).astype(np.int64)
+    pts[0], pts[-1] = 0, top
+    for i in range(1, len(pts) - 1):                           # strictly increasing
+        pts[i] = max(pts[i], pts[i - 1] + 1)
+    for i in range(len(pts) - 2, 0, -1):
+        pts[i] = min(pts[i], pts[i + 1] - 1)
+    return pts[1:].copy(), pts[:-1].copy()
+
+
 def ddim_timesteps(steps: int, T: int = 1000) -> tuple[np.ndarray, np.ndarray]:
     """(timesteps, previous timesteps) in increasing order, e.g. 100 ->
     [1, 11, ..., 991] and [0, 1, 11, ..., 981]."""
@@ -159,10 +190,10 @@ def sample_ddim(net: NoiseModel, cond: torch.Tensor, cond_mask: torch.Tensor,
                 comp: Optional[Completion], alpha_bar: np.ndarray, steps: int,
                 x_T: torch.Tensor, known_noise: torch.Tensor,
                 dct_L: torch.Tensor, idct_L: torch.Tensor,
-                callback: Optional[Callable[[dict], None]] = None) -> torch.Tensor:
+                callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform") -> torch.Tensor:
     """DDIM (eta 0) with DCT-completion after every step; returns the final
     spectrum [B, L, C]. `known_noise` is [steps, B, L, C], used in step order."""
-    seq, prev = ddim_timesteps(steps, len(alpha_bar))
+    seq, prev = time_grid(steps, len(alpha_bar), grid, alpha_bar)
     x = x_T
     B = x.shape[0]
     for n, i in enumerate(reversed(range(steps))):
@@ -183,12 +214,12 @@ def sample_ddim(net: NoiseModel, cond: torch.Tensor, cond_mask: torch.Tensor,
 class TorchDCT:
     """The DCT matrices of one dataset as float32 tensors."""
 
-    def __init__(self, n_frames: int, n_pre: int):
+    def __init__(self, n_frames: int, n_pre: int, dtype: torch.dtype = torch.float32):
         D = dct_matrix(n_frames)
         Di = idct_matrix(n_frames)
         self.N, self.L = n_frames, n_pre
-        self.dct_L = torch.tensor(D[:n_pre], dtype=torch.float32)
-        self.idct_L = torch.tensor(Di[:, :n_pre], dtype=torch.float32)
+        self.dct_L = torch.tensor(D[:n_pre], dtype=dtype)
+        self.idct_L = torch.tensor(Di[:, :n_pre], dtype=dtype)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:     # [B, N, C] -> [B, L, C]
         return self.dct_L @ x

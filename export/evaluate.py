@@ -75,10 +75,10 @@ def evaluate(args) -> dict:
         net = OrtNet(model, args.threads)
         samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                   sampler=args.sampler, batch_windows=args.batch_windows,
-                                  mod_test=man.get("mod_test", preset.mod_test))
+                                  mod_test=man.get("mod_test", preset.mod_test), grid=args.grid)
         preds = samples[:, :, H:]
         row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=args.sampler,
-                   seed=args.seed)
+                   grid=args.grid, seed=args.seed)
     gen_s = time.time() - t0
     rows = [window_metrics(preds[w], proto.windows[w, H:], proto.mm_gt[w]) for w in range(len(preds))]
     res = summarize(rows)
@@ -97,6 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
     ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default="ddim")
+    ap.add_argument("--grid", choices=["uniform", "quadratic"], default="uniform", help="time grid")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
     ap.add_argument("--seed", type=int, default=0)
@@ -119,9 +120,9 @@ def main(argv=None) -> int:
         mp = Path(args.model).with_suffix(".json")
         man = json.loads(mp.read_text())
         keep = [m for m in man.get("metrics", [])
-                if (m.get("sampler"), m.get("steps"), m.get("samples"), m.get("every")) !=
-                (row["sampler"], row["steps"], row["samples"], row["every"])]
-        man["metrics"] = keep + [{k: row[k] for k in ("sampler", "steps", "samples", "windows", "every", "APD", "ADE",
+                if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every")) !=
+                (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"])]
+        man["metrics"] = keep + [{k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
                                                      "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}]
         mp.write_text(json.dumps(man, indent=1) + "\n")
     return 0

@@ -11,8 +11,9 @@
   known / unknown motions of the completion step.
 
 The net inside the traces is the tiny ONNX model run by onnxruntime (the same
-kernels the TypeScript side uses), so the traces test the sampler, not float
-differences between PyTorch and ORT; tests/python checks those separately.
+kernels the TypeScript side uses), and the sampler runs in float64 here as it
+does in TypeScript (the net sees float32 in both), so the traces test the
+sampler, not float rounding; tests/python checks PyTorch vs ORT separately.
 The observations are synthetic (sines around a random pose): no data clip.
 """
 from __future__ import annotations
@@ -56,7 +57,7 @@ class OrtNet:
         out = self.sess.run(None, {"x_t": x.numpy().astype(np.float32), "t": t.numpy().astype(np.int64),
                                    "cond": cond.numpy().astype(np.float32),
                                    "cond_mask": cond_mask.numpy().astype(np.float32)})[0]
-        return torch.from_numpy(out)
+        return torch.from_numpy(out).to(x.dtype)
 
 
 def write_trace(name: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
@@ -71,7 +72,7 @@ def write_trace(name: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
     (OUT / "traces" / f"{name}.json").write_text(json.dumps({**meta, "arrays": index}, indent=1) + "\n")
 
 
-def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: int) -> None:
+def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: int, grid: str = "uniform") -> None:
     cfg = preset.dataset
     N, L, C, H = cfg.n_frames, cfg.n_pre, cfg.channels, cfg.t_his
     motion = synthetic_motion(N, C, seed)
@@ -85,17 +86,19 @@ def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: in
         parts = ("left_arm", "right_leg")
     known, mask, late = completion_inputs(obs, N, mode, target=target, reference=reference,
                                           parts=parts, groups=GROUPS[cfg.name])
-    dct = TorchDCT(N, L)
+    f64 = torch.float64
+    dct = TorchDCT(N, L, dtype=f64)
     ab = cosine_alpha_bar(preset.noise_steps)
     g = torch.Generator().manual_seed(seed)
-    x_T = torch.randn((K, L, C), generator=g)
-    z = torch.randn((steps, K, L, C), generator=g)
-    kt = torch.tensor(known, dtype=torch.float32)[None].repeat(K, 1, 1)
+    # noise drawn in float32 (what the fixture stores), used in float64
+    x_T = torch.randn((K, L, C), generator=g).to(f64)
+    z = torch.randn((steps, K, L, C), generator=g).to(f64)
+    kt = torch.tensor(known, dtype=f64)[None].repeat(K, 1, 1)
     y_known = dct.forward(kt)
-    cond = dct.forward(torch.tensor(pad_observation(obs, N), dtype=torch.float32)[None].repeat(K, 1, 1))
+    cond = dct.forward(torch.tensor(pad_observation(obs.astype(np.float64), N), dtype=f64)[None].repeat(K, 1, 1))
     cond_mask = torch.tensor([1.0] * (K - 1) + [0.0])       # one unconditioned sample
-    comp = Completion(y_known, torch.tensor(mask, dtype=torch.float32)[None].repeat(K, 1, 1),
-                      None if late is None else torch.tensor(late, dtype=torch.float32)[None].repeat(K, 1, 1))
+    comp = Completion(y_known, torch.tensor(mask, dtype=f64)[None].repeat(K, 1, 1),
+                      None if late is None else torch.tensor(late, dtype=f64)[None].repeat(K, 1, 1))
     rec: dict[str, list] = {"eps": [], "x0": [], "x": [], "known": [], "unknown": [], "t": []}
 
     def cb(d):
@@ -105,7 +108,7 @@ def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: in
 
     fn = sample_ddim if sampler == "ddim" else sample_dpmpp_2m
     with torch.no_grad():
-        y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb)
+        y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb, grid=grid)
     final = dct.inverse(y).numpy()
     arrays = {"observation": obs, "x_T": x_T.numpy(), "noise": z.numpy(), "cond": cond[0].numpy(),
               "cond_mask": cond_mask.numpy(), "known_motion": known, "mask": mask,
@@ -118,8 +121,8 @@ def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: in
     if reference is not None:
         arrays["reference"] = reference
     meta = {"sampler": sampler, "mode": mode, "steps": steps, "samples": K, "parts": list(parts),
-            "timesteps": rec["t"], "model": "tiny.json", "late_t": comp.late_t}
-    write_trace(f"{sampler}-{mode}", meta, arrays)
+            "timesteps": rec["t"], "model": "tiny.json", "late_t": comp.late_t, "grid": grid}
+    write_trace(f"{sampler}-{mode}" + ("" if grid == "uniform" else f"-{grid}"), meta, arrays)
 
 
 def main() -> int:
@@ -146,6 +149,8 @@ def main() -> int:
     for sampler in ("ddim", "dpmpp"):
         for mode in ("predict", "switch", "control"):
             run_trace(ort_net, preset, sampler, mode, steps=10, K=3, seed=11)
+    run_trace(ort_net, preset, "dpmpp", "switch", steps=8, K=3, seed=12, grid="quadratic")
+    run_trace(ort_net, preset, "ddim", "control", steps=8, K=3, seed=13, grid="quadratic")
     print(f"wrote fixtures to {OUT}")
     return 0
 

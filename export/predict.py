@@ -17,7 +17,7 @@ NetFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch
 
 def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
                     seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
-                    mod_test: Optional[float] = None) -> np.ndarray:
+                    mod_test: Optional[float] = None, grid: str = "uniform") -> np.ndarray:
     """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included).
 
     Conditioning is used per window ("per sampling call") with probability mod_test."""
@@ -48,10 +48,10 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
         with torch.no_grad():
             if sampler == "ddim":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
-                y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L)
+                y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
             elif sampler == "dpmpp":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
-                y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L)
+                y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
             else:
                 raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
         out[s:s + Wb] = dct.inverse(y).reshape(Wb, K, N, -1).numpy()

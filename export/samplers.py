@@ -13,7 +13,7 @@ from typing import Callable, Optional
 import numpy as np
 import torch
 
-from .diffusion import Completion, complete, ddim_timesteps
+from .diffusion import Completion, complete, time_grid
 
 
 def _impose_x0(x0: torch.Tensor, comp: Completion, mask: torch.Tensor,
@@ -25,12 +25,13 @@ def _impose_x0(x0: torch.Tensor, comp: Completion, mask: torch.Tensor,
 def sample_dpmpp_2m(net, cond: torch.Tensor, cond_mask: torch.Tensor, comp: Optional[Completion],
                     alpha_bar: np.ndarray, steps: int, x_T: torch.Tensor, known_noise: torch.Tensor,
                     dct_L: torch.Tensor, idct_L: torch.Tensor,
-                    callback: Optional[Callable[[dict], None]] = None) -> torch.Tensor:
-    seq, prev = ddim_timesteps(steps, len(alpha_bar))
+                    callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform") -> torch.Tensor:
+    seq, prev = time_grid(steps, len(alpha_bar), grid, alpha_bar)
     x = x_T
     B = x.shape[0]
     x0_prev: Optional[torch.Tensor] = None
     h_prev: Optional[float] = None
+    mask_prev = None
     for n, i in enumerate(reversed(range(steps))):
         t, tp = int(seq[i]), int(prev[i])
         a_s, s_s = math.sqrt(alpha_bar[t]), math.sqrt(1 - alpha_bar[t])
@@ -43,13 +44,15 @@ def sample_dpmpp_2m(net, cond: torch.Tensor, cond_mask: torch.Tensor, comp: Opti
             x0 = _impose_x0(x0, comp, mask, dct_L, idct_L)
         h = math.log(a_t / s_t) - math.log(a_s / s_s)
         last = n == steps - 1
-        if x0_prev is None or (last and steps < 15):
-            D = x0                                           # first order (= DDIM)
+        # first order (= DDIM) at the start, on the last step of short runs, and
+        # where the mask changes (switch: the x0 history belongs to another problem)
+        if x0_prev is None or (last and steps < 15) or (mask is not mask_prev):
+            D = x0
         else:
             r = h_prev / h
             D = (1 + 1 / (2 * r)) * x0 - (1 / (2 * r)) * x0_prev
         x = (s_t / s_s) * x - a_t * math.expm1(-h) * D
-        x0_prev, h_prev = x0, h
+        x0_prev, h_prev, mask_prev = x0, h, mask
         known = unknown = None
         if comp is not None:
             x, known, unknown = complete(x, comp, mask, float(alpha_bar[tp]), known_noise[n], dct_L, idct_L)

@@ -7,7 +7,7 @@ import { type Mode, completionInputs, padObservation, projectMask } from './comp
 import type { Manifest } from './manifest';
 import { Rng } from './rng';
 import { type NoiseModel, type NoiseSource, type Problem, type SamplerKind, type StepInfo, sample, seededNoise } from './sampler';
-import { cosineAlphaBar } from './schedule';
+import { type GridKind, cosineAlphaBar } from './schedule';
 
 export interface ModelContext {
   manifest: Manifest;
@@ -41,6 +41,7 @@ export interface PredictRequest {
   samples: number;
   steps: number;
   sampler?: SamplerKind;
+  grid?: GridKind;
   seed: number;
   /** Override the manifest's mod_test (probability that conditioning is used, per window). */
   modTest?: number;
@@ -88,7 +89,7 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
   condUsed.forEach((u, i) => condMask.fill(u, i * K, (i + 1) * K));
   const res = await sample({
     model, dct: ctx.dct, C: ctx.C, alphaBar: ctx.alphaBar, problems, samples: K, steps: req.steps,
-    sampler: req.sampler, condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
+    sampler: req.sampler, grid: req.grid, condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
     onStep: req.onStep, signal: req.signal, trace: req.trace, maxBatch: req.maxBatch,
   });
   return { motion: res.motion, spectra: res.y, condUsed, problems };

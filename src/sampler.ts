@@ -10,7 +10,7 @@
  */
 import { type Dct, dctInverse } from './dct';
 import { type MaskProjection, mergeSpectrum } from './completion';
-import { ddimTimesteps } from './schedule';
+import { type GridKind, timeGrid } from './schedule';
 import { Rng } from './rng';
 
 /** The noise network: eps for a batch of B rows. */
@@ -72,6 +72,8 @@ export interface SampleOptions {
   samples: number;
   steps: number;
   sampler?: SamplerKind;
+  /** Time grid (default: the reference's uniform DDIM grid). */
+  grid?: GridKind;
   /** Per row (B values): 1 = conditioned. */
   condMask: ArrayLike<number>;
   lateT?: number;
@@ -95,7 +97,7 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
   const kind = o.sampler ?? 'ddim';
   if (!SAMPLERS.includes(kind)) throw new RangeError(`unknown sampler "${kind}"; valid: ${SAMPLERS.join(', ')}`);
   if (!Number.isInteger(K) || K < 1) throw new RangeError(`samples must be a positive integer, got ${K}`);
-  const grid = ddimTimesteps(steps, ab.length);
+  const grid = timeGrid(steps, ab.length, o.grid ?? 'uniform');
   const { L } = dct;
   const LC = L * C;
   const B = problems.length * K;
@@ -114,6 +116,7 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
   if (x.length !== B * LC) throw new RangeError('initial noise has the wrong size');
   let x0Prev: Float64Array | null = null;
   let hPrev = 0;
+  let masksPrev: MaskProjection[] | null = null;
   const diff = new Float64Array(L);
   for (let n = 0; n < steps; n++) {
     o.signal?.throwIfAborted();
@@ -136,7 +139,10 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
       const h = Math.log(aT / sT) - Math.log(aS / sS);
       const last = n === steps - 1;
       const em = Math.expm1(-h);
-      if (x0Prev === null || (last && steps < 15)) {
+      // first order (= DDIM) at the start, on the last step of short runs, and where
+      // the mask changes (switch: the x0 history belongs to another problem)
+      const changed = masksPrev !== null && masks.some((m, k) => m !== masksPrev![k]);
+      if (x0Prev === null || (last && steps < 15) || changed) {
         for (let j = 0; j < next.length; j++) next[j] = (sT / sS) * x[j] - aT * em * x0[j];
       } else {
         const r = hPrev / h;
@@ -145,6 +151,7 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
       }
       x0Prev = x0;
       hPrev = h;
+      masksPrev = masks;
     }
     // DCT-completion at t_prev: a = sqrt(ab_prev) y_known + sqrt(1 - ab_prev) z (Eq. 5)
     const z = o.noise.step(n, B * LC);

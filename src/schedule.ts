@@ -33,6 +33,37 @@ export function ddimTimesteps(steps: number, T = 1000): TimeGrid {
   return { t, prev: [0, ...t.slice(0, -1)] };
 }
 
+export type GridKind = 'uniform' | 'quadratic';
+export const GRIDS: GridKind[] = ['uniform', 'quadratic'];
+
+/**
+ * uniform: the reference's DDIM grid (steps must divide T). quadratic: points
+ * (k/S)^2 * 991 (the reference's top step), rounded and made strictly increasing (denser at low noise).
+ * Port of export/diffusion.py `time_grid`.
+ */
+export function timeGrid(steps: number, T = 1000, kind: GridKind = 'uniform'): TimeGrid {
+  if (kind === 'uniform') return ddimTimesteps(steps, T);
+  if (kind !== 'quadratic') throw new RangeError(`unknown time grid "${kind}"; valid: ${GRIDS.join(', ')}`);
+  const top = Math.round(0.991 * T);
+  if (!Number.isInteger(steps) || steps <= 0 || steps >= top) throw new RangeError(`steps must be in 1..${top - 1}, got ${steps}`);
+  const pts: number[] = [];
+  for (let k = 0; k <= steps; k++) pts.push(roundHalfEven((k / steps) ** 2 * top));
+  pts[0] = 0;
+  pts[steps] = top;
+  for (let i = 1; i < steps; i++) pts[i] = Math.max(pts[i], pts[i - 1] + 1);
+  for (let i = steps - 1; i > 0; i--) pts[i] = Math.min(pts[i], pts[i + 1] - 1);
+  return { t: pts.slice(1), prev: pts.slice(0, -1) };
+}
+
+/** numpy's rounding (half to even), so both languages build the same grid. */
+function roundHalfEven(x: number): number {
+  const f = Math.floor(x);
+  const d = x - f;
+  if (d > 0.5) return f + 1;
+  if (d < 0.5) return f;
+  return f % 2 === 0 ? f : f + 1;
+}
+
 /** Step counts that divide T, for the UI. */
 export function validStepCounts(T = 1000): number[] {
   const out: number[] = [];

@@ -20,7 +20,7 @@ beforeAll(async () => {
   model = await createNoiseModel(ort as never, tinyBytes(), m, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' });
 });
 
-const cases = ['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`));
+const cases = [...['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`)), 'dpmpp-switch-quadratic', 'ddim-control-quadratic'];
 
 describe.each(cases)('trace %s', (name) => {
   it('matches the Python reference at every step (eps, x0, known, unknown, sample)', async () => {
@@ -32,13 +32,13 @@ describe.each(cases)('trace %s', (name) => {
     const problem = buildProblem(ctx, { observed: A.observation.data, target: A.target?.data, reference: A.reference?.data }, tr.mode, tr.parts);
     // the inputs the TypeScript side builds equal the ones Python built
     expect(maxAbsDiff(problem.maskTime!, A.mask.data)).toBe(0);
-    expect(maxAbsDiff(problem.cond, A.cond.data)).toBeLessThan(1e-5);
+    expect(maxAbsDiff(problem.cond, A.cond.data)).toBeLessThan(TOL); // float32 (Python) vs float64 DCT
     if (A.late_mask) expect(maxAbsDiff(problem.lateMaskTime!, A.late_mask.data)).toBe(0);
     expect(Array.from(A.cond_mask.data)).toContain(0); // one sample runs unconditioned
     const steps: StepInfo[] = [];
     const res = await sample({
       model, dct: ctx.dct, C, alphaBar: ctx.alphaBar, problems: [problem], samples: K, steps: tr.steps,
-      sampler: tr.sampler, condMask: A.cond_mask.data, lateT: tr.late_t, trace: true,
+      sampler: tr.sampler, grid: tr.grid, condMask: A.cond_mask.data, lateT: tr.late_t, trace: true,
       noise: { initial: () => A.x_T.data, step: (n) => A.noise.data.subarray(n * K * LC, (n + 1) * K * LC) },
       onStep: (s) => { steps.push(s); },
     });

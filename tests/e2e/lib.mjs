@@ -1,0 +1,94 @@
+/**
+ * Shared helpers for the end-to-end tests: launch Debian's Chromium through
+ * playwright-core (no browser downloads), open the app served by run.mjs
+ * (HUMANMAC_E2E_URL), collect console errors and page errors.
+ */
+import { mkdtempSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { chromium } from 'playwright-core';
+
+export const BASE_URL = process.env.HUMANMAC_E2E_URL ?? 'http://127.0.0.1:4173/';
+export const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
+export const BASE_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'];
+
+/** A fresh browser profile (its own Cache Storage) with one page; `errors` collects console errors and uncaught exceptions. */
+export async function launch({ args = [], viewport = { width: 1360, height: 820 } } = {}) {
+  const dir = mkdtempSync(join(tmpdir(), 'humanmac-e2e-'));
+  // launchPersistentContext is how playwright takes a --user-data-dir
+  const context = await chromium.launchPersistentContext(dir, {
+    executablePath: CHROMIUM,
+    headless: true,
+    args: [...BASE_ARGS, ...args],
+    viewport,
+    deviceScaleFactor: 1,
+  });
+  const errors = [];
+  const watch = (page) => {
+    page.on('console', (m) => {
+      if (m.type() === 'error') errors.push(`console: ${m.text()}`);
+    });
+    page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
+  };
+  context.on('page', watch);
+  for (const p of context.pages()) watch(p);
+  const page = context.pages()[0] ?? (await context.newPage());
+  return {
+    context,
+    page,
+    errors,
+    async close() {
+      await context.close().catch(() => undefined);
+      rmSync(dir, { recursive: true, force: true });
+    },
+  };
+}
+
+export function appUrl(query = '') {
+  return new URL(query ? `./?${query}` : './', BASE_URL).href;
+}
+
+export async function waitStatus(page, statuses, timeout = 120_000) {
+  const list = Array.isArray(statuses) ? statuses : [statuses];
+  await page.waitForFunction((l) => l.includes(document.body.dataset.status), list, { timeout, polling: 50 });
+  return page.evaluate(() => document.body.dataset.status);
+}
+
+export const byTest = (id) => `[data-testid="${id}"]`;
+
+/** Set a <select> or <input> by test id and fire change. */
+export async function setField(page, id, value) {
+  const el = page.locator(byTest(id));
+  const tag = await el.evaluate((e) => e.tagName);
+  if (tag === 'SELECT') {
+    await el.selectOption(String(value));
+  } else {
+    await el.fill(String(value));
+    await el.dispatchEvent('change');
+  }
+}
+
+/** Mean and variance of a PNG's pixel luminance (decoded in the page, no image library needed). */
+export async function pngStats(page, png) {
+  const b64 = png.toString('base64');
+  return page.evaluate(async (data) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${data}`;
+    await img.decode();
+    const c = new OffscreenCanvas(img.width, img.height);
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const px = g.getImageData(0, 0, img.width, img.height).data;
+    let n = 0, sum = 0, sum2 = 0;
+    const colours = new Set();
+    for (let i = 0; i < px.length; i += 4) {
+      const y = 0.299 * px[i] + 0.587 * px[i + 1] + 0.114 * px[i + 2];
+      sum += y;
+      sum2 += y * y;
+      n++;
+      if (i % 16 === 0) colours.add((px[i] >> 4) * 256 + (px[i + 1] >> 4) * 16 + (px[i + 2] >> 4));
+    }
+    const mean = sum / n;
+    return { width: img.width, height: img.height, mean, variance: sum2 / n - mean * mean, colours: colours.size };
+  }, b64);
+}
