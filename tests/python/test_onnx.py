@@ -194,7 +194,11 @@ def test_trace_index_matches_blob(path):
         shapes.update(reference=[N, C])
     assert {k: v["shape"] for k, v in index.items()} == shapes
     assert all(np.isfinite(a).all() for a in A.values())
-    assert meta["timesteps"] == list(range(901, 0, -100)) and meta["model"] == "tiny.json"
+    from export.diffusion import time_grid
+    grid = meta.get("grid", "uniform")
+    assert meta["timesteps"] == [int(t) for t in time_grid(S, 1000, grid)[0][::-1]] and meta["model"] == "tiny.json"
+    if grid == "uniform":
+        assert meta["timesteps"] == list(range(901, 0, -100))
 
 
 @pytest.mark.parametrize("path", TRACES, ids=[p.stem for p in TRACES])
@@ -203,16 +207,17 @@ def test_trace_replays_with_tiny_onnx(path):
     from export.fixtures import OrtNet
     meta, _, A = _load_trace(path)
     K = meta["samples"]
-    dct = TorchDCT(125, 20)
-    rep = lambda a: torch.from_numpy(a.copy())[None].repeat(K, 1, 1)   # noqa: E731
+    dct = TorchDCT(125, 20, dtype=torch.float64)       # the fixtures' sampler runs in float64
+    rep = lambda a: torch.from_numpy(a.astype(np.float64))[None].repeat(K, 1, 1)   # noqa: E731
     comp = Completion(dct.forward(rep(A["known_motion"])), rep(A["mask"]),
                       rep(A["late_mask"]) if "late_mask" in A else None, meta["late_t"])
     fn = {"ddim": sample_ddim, "dpmpp": sample_dpmpp_2m}[meta["sampler"]]
     rec = []
     with torch.no_grad():
         y = fn(OrtNet(FIXTURES / "tiny.onnx"), rep(A["cond"]), torch.from_numpy(A["cond_mask"].copy()), comp,
-               cosine_alpha_bar(1000), meta["steps"], torch.from_numpy(A["x_T"].copy()),
-               torch.from_numpy(A["noise"].copy()), dct.dct_L, dct.idct_L, callback=rec.append)
+               cosine_alpha_bar(1000), meta["steps"], torch.from_numpy(A["x_T"].astype(np.float64)),
+               torch.from_numpy(A["noise"].astype(np.float64)), dct.dct_L, dct.idct_L, callback=rec.append,
+               grid=meta.get("grid", "uniform"))
     assert [r["t"] for r in rec] == meta["timesteps"]
     for k in ("eps", "x0", "x", "known", "unknown"):
         got = np.stack([r[k].numpy() for r in rec])
