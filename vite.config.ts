@@ -59,17 +59,43 @@ function examplesIndex(): Plugin {
   return {
     name: 'humanmac:examples',
     resolveId: (s) => (s === id ? resolved : undefined),
+    configureServer(server) {
+      // new or removed example files: rebuild the list and reload the page
+      const onChange = (file: string) => {
+        if (!file.replace(/\\/g, '/').includes('/public/examples/')) return;
+        const mod = server.moduleGraph.getModuleById(resolved);
+        if (mod) server.moduleGraph.invalidateModule(mod);
+        server.ws.send({ type: 'full-reload' });
+      };
+      server.watcher.on('add', onChange);
+      server.watcher.on('unlink', onChange);
+      server.watcher.on('change', (f) => f.endsWith('index.json') && onChange(f));
+    },
     load(s) {
       if (s !== resolved) return;
       const dir = resolve(ROOT, 'public/examples');
-      const index: Record<string, { name: string; file: string }[]> = {};
+      const index: Record<string, { name: string; label: string; file: string }[]> = {};
       if (existsSync(dir)) {
         for (const model of readdirSync(dir).sort()) {
-          if (!statSync(join(dir, model)).isDirectory()) continue;
-          index[model] = readdirSync(join(dir, model))
-            .filter((f) => f.endsWith('.json'))
-            .sort()
-            .map((f) => ({ name: f.replace(/\.json$/, ''), file: `examples/${model}/${f}` }));
+          const md = join(dir, model);
+          if (!statSync(md).isDirectory()) continue;
+          // <model>/index.json (written by export/examples.py) gives order and labels; else every *.json
+          let listed: { file: string; label?: string }[] | null = null;
+          try {
+            const ix = JSON.parse(readFileSync(join(md, 'index.json'), 'utf8')) as { examples?: { file?: unknown; label?: unknown }[] };
+            if (Array.isArray(ix.examples)) {
+              listed = ix.examples
+                .filter((e) => typeof e.file === 'string' && existsSync(join(md, e.file as string)))
+                .map((e) => ({ file: e.file as string, label: typeof e.label === 'string' ? e.label : undefined }));
+            }
+          } catch {
+            listed = null;
+          }
+          const files: { file: string; label?: string }[] = listed ?? readdirSync(md).filter((f) => f.endsWith('.json') && f !== 'index.json').sort().map((file) => ({ file }));
+          index[model] = files.map(({ file, label }) => {
+            const name = file.replace(/\.json$/, '');
+            return { name, label: label ?? name, file: `examples/${model}/${file}` };
+          });
         }
       }
       return `export default ${JSON.stringify(index)};`;
@@ -82,6 +108,11 @@ export default defineConfig({
   base: './',
   publicDir: 'public',
   plugins: [ortRuntime(), examplesIndex()],
+  resolve: {
+    // the build without the embedded loader: it loads ort-wasm-*.mjs/.wasm from
+    // env.wasm.wasmPaths only, so the 27 MB .wasm is not emitted a second time
+    alias: [{ find: /^onnxruntime-web\/webgpu$/, replacement: join(ORT_DIST, 'ort.webgpu.min.mjs') }],
+  },
   optimizeDeps: { exclude: ['onnxruntime-web'] },
   worker: { format: 'es' },
   server: { headers: isolation },

@@ -43,7 +43,8 @@ export interface Environment {
 
 /** Pure: which providers and how many WASM threads. */
 export function chooseBackend(env: Environment): BackendChoice {
-  const threads = env.crossOriginIsolated ? Math.max(1, Math.min(4, env.hardwareConcurrency || 1)) : 1;
+  // leave a core to the page (on 2 cores, 1 WASM thread was also faster per step than 2)
+  const threads = env.crossOriginIsolated ? Math.min(4, Math.max(1, (env.hardwareConcurrency || 1) - 1)) : 1;
   const wasmWhy = env.crossOriginIsolated
     ? `WebAssembly, ${threads} thread${threads > 1 ? 's' : ''}`
     : 'WebAssembly, 1 thread (the page is not cross-origin isolated, so no shared memory)';
@@ -84,6 +85,7 @@ export async function createNoiseModel(ort: OrtRuntime, bytes: Uint8Array, manif
     session = await ort.InferenceSession.create(bytes, {
       executionProviders: choice.executionProviders as OrtTypes.InferenceSession.ExecutionProviderConfig[],
       graphOptimizationLevel: 'all',
+      logSeverityLevel: 3, // errors only: the WebGPU EP warns through console.error otherwise
       ...(choice.backend === 'cpu' ? { intraOpNumThreads: choice.threads } : {}),
     });
   } catch (e) {

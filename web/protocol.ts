@@ -17,6 +17,8 @@ export interface LoadMessage {
   wantWebGPU: boolean;
   /** Rows of the warm-up call (the default sample count). */
   warmupBatch: number;
+  /** Cores onnxruntime may use (default: navigator.hardwareConcurrency). */
+  cores?: number;
 }
 
 export interface PredictWindow {

@@ -5,12 +5,23 @@
  * a cancel aborts the running one between steps.
  */
 import * as ort from 'onnxruntime-web/webgpu';
-import { ModelError, type OrtNoiseModel, chooseBackend, createNoiseModel, verifyModelBytes } from '../src/ort';
+import { ModelError, type OrtNoiseModel, type OrtRuntime, chooseBackend, createNoiseModel, verifyModelBytes } from '../src/ort';
 import type { Manifest } from '../src/manifest';
 import { type ModelContext, modelContext, predict } from '../src/predict';
 import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protocol';
 
 declare const self: DedicatedWorkerGlobalScope;
+
+/**
+ * onnxruntime for src/ort.ts, with sessions that log errors only (its warnings,
+ * e.g. about shape ops placed on the CPU next to WebGPU, arrive as console errors).
+ * The env cast: src/ort.ts types env.wasm.simd as boolean, 1.30 also allows 'fixed' | 'relaxed'.
+ */
+const runtime: OrtRuntime = {
+  InferenceSession: { create: (bytes, options) => ort.InferenceSession.create(bytes, { ...options, logSeverityLevel: 3 }) },
+  Tensor: ort.Tensor,
+  env: ort.env as OrtRuntime['env'],
+};
 
 const CACHE_NAME = 'humanmac-models-v1';
 
@@ -132,10 +143,6 @@ async function load(msg: LoadMessage): Promise<void> {
   const token = ++loadToken;
   running?.ctrl.abort();
   const t0 = performance.now();
-  const old = model;
-  model = null;
-  ctx = null;
-  if (old) await old.release().catch(() => undefined);
   ort.env.wasm.wasmPaths = msg.ortBase;
   ort.env.wasm.proxy = false;
   ort.env.logLevel = 'error';
@@ -157,17 +164,17 @@ async function load(msg: LoadMessage): Promise<void> {
     hasWebGPU: !!gpu,
     hasAdapter,
     crossOriginIsolated: self.crossOriginIsolated,
-    hardwareConcurrency: self.navigator.hardwareConcurrency,
+    hardwareConcurrency: msg.cores ?? self.navigator.hardwareConcurrency,
   });
   post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
   let m: OrtNoiseModel;
   try {
-    m = await createNoiseModel(ort, bytes, manifest, choice, { skipVerify: true });
+    m = await createNoiseModel(runtime, bytes, manifest, choice, { skipVerify: true });
   } catch (e) {
     if (choice.backend !== 'webgpu') throw e;
-    const wasm = chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: self.crossOriginIsolated, hardwareConcurrency: self.navigator.hardwareConcurrency });
+    const wasm = chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: self.crossOriginIsolated, hardwareConcurrency: msg.cores ?? self.navigator.hardwareConcurrency });
     choice = { ...wasm, reason: `WebGPU failed to start (${errorText(e).slice(0, 160)}); using ${wasm.reason}` };
-    m = await createNoiseModel(ort, bytes, manifest, choice, { skipVerify: true });
+    m = await createNoiseModel(runtime, bytes, manifest, choice, { skipVerify: true });
   }
   if (token !== loadToken) {
     await m.release();
@@ -183,8 +190,11 @@ async function load(msg: LoadMessage): Promise<void> {
     await m.release();
     return;
   }
+  // swap only now: a failed load leaves the previous model working
+  const old = model;
   model = m;
   ctx = modelContext(manifest);
+  if (old) await old.release().catch(() => undefined);
   post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, warmupMs, loadMs: performance.now() - t0 });
 }
 

@@ -1,0 +1,189 @@
+/**
+ * The app's state and a tiny store. No DOM, no three.js: the UI and the view
+ * read it; actions change it through `store.set` and listeners re-render.
+ *
+ * Timeline model: `track.history` holds the frames that are fixed (the
+ * observation, then any continued sample), `track.samples` the K candidate
+ * futures of the last segment. Sample frame 0 lines up with history frame
+ * T - H, so the timeline runs over T - H + N frames once samples exist.
+ */
+import type { Manifest } from '../src/manifest';
+import type { Mode } from '../src/completion';
+import type { SamplerKind } from '../src/sampler';
+import type { Errors } from './skeleton';
+
+export type Status = 'loading' | 'ready' | 'sampling' | 'done' | 'error';
+export type Layout = 'overlay' | 'grid' | 'end';
+
+export interface ModelEntry {
+  id: string;
+  /** Absolute URL of the manifest. */
+  manifestUrl: string;
+  label: string;
+  isDefault: boolean;
+}
+
+/** Where the observation comes from: positions at the model's fps and skeleton. */
+export interface Source {
+  kind: 'example' | 'rest' | 'bvh' | 'pose';
+  label: string;
+  frames: number;
+  /** [frames][J][3], world, metres, z up. */
+  data: Float32Array;
+  /** First frame of the observation window. */
+  start: number;
+  /** Notes from the importer (e.g. "resampled 120 -> 50 fps"). */
+  note?: string;
+}
+
+export interface Samples {
+  K: number;
+  /** [K][N][C] model space, observed frames included. */
+  motion: Float64Array;
+  /** [K][N][J][3] world, root held at track.root. */
+  world: Float32Array;
+  mode: Mode;
+  parts: string[];
+  seed: number;
+  steps: number;
+  sampler: SamplerKind;
+  ms: number;
+  /** Switch: the target frames [M][C] used; control: the reference [N][C] used. */
+  target?: Float64Array;
+  reference?: Float64Array;
+}
+
+export interface Track {
+  J: number;
+  H: number;
+  N: number;
+  /** Root of the last observed frame: every prediction holds its root there. */
+  root: [number, number, number];
+  /** Lowest joint height of the observation (the floor). */
+  floor: number;
+  /** [T][J][3] world. */
+  history: Float32Array;
+  T: number;
+  /** The first `observed` history frames come from the source, the rest from continued samples. */
+  observed: number;
+  /** The source's real continuation after the first window [F][J][3] world, and [F][C] model space. */
+  gt: Float32Array | null;
+  gtModel: Float64Array | null;
+  samples: Samples | null;
+  errors: Errors | null;
+  /** How many times a sample was continued. */
+  continued: number;
+}
+
+export interface Settings {
+  samples: number;
+  steps: number;
+  sampler: SamplerKind;
+  seed: number;
+  mode: Mode;
+  parts: string[];
+  switchFrames: number;
+  /** Control reference: the ground-truth continuation or a sample index. */
+  reference: 'gt' | number;
+}
+
+export interface Editor {
+  open: boolean;
+  /** [J][3] world (root at track.root). */
+  pose: Float32Array | null;
+  undo: Float32Array[];
+  /** Joint being dragged, for highlighting. */
+  active: number | null;
+}
+
+export interface AppState {
+  status: Status;
+  models: ModelEntry[];
+  modelId: string | null;
+  manifest: Manifest | null;
+  loading: { phase: string; loaded: number; total: number; label: string } | null;
+  backend: { name: string; reason: string; threads: number; fromCache: boolean; loadMs: number } | null;
+  wantWebGPU: boolean;
+  hasWebGPU: boolean;
+  modelError: string | null;
+  source: Source | null;
+  sourceError: string | null;
+  sourceBusy: string | null;
+  track: Track | null;
+  settings: Settings;
+  progress: { step: number; steps: number } | null;
+  predictError: string | null;
+  predictNote: string | null;
+  layout: Layout;
+  selected: number | null;
+  showGt: boolean;
+  /** Switch target [J][3] world; shown as a ghost. */
+  target: Float32Array | null;
+  editor: Editor;
+  editorError: string | null;
+  webglError: string | null;
+}
+
+/** Playback lives outside the store: it changes every frame and only the view and timeline read it. */
+export const playhead = { frame: 0, playing: true, speed: 1 };
+
+export function initialState(): AppState {
+  return {
+    status: 'loading',
+    models: [],
+    modelId: null,
+    manifest: null,
+    loading: null,
+    backend: null,
+    wantWebGPU: false,
+    hasWebGPU: false,
+    modelError: null,
+    source: null,
+    sourceError: null,
+    sourceBusy: null,
+    track: null,
+    settings: { samples: 10, steps: 100, sampler: 'ddim', seed: 0, mode: 'predict', parts: [], switchFrames: 50, reference: 'gt' },
+    progress: null,
+    predictError: null,
+    predictNote: null,
+    layout: 'overlay',
+    selected: null,
+    showGt: true,
+    target: null,
+    editor: { open: false, pose: null, undo: [], active: null },
+    editorError: null,
+    webglError: null,
+  };
+}
+
+export type Listener = (s: AppState, prev: AppState) => void;
+
+export interface Store {
+  get(): AppState;
+  set(patch: Partial<AppState> | ((s: AppState) => Partial<AppState>)): void;
+  subscribe(l: Listener): () => void;
+}
+
+export function createStore(init: AppState): Store {
+  let state = init;
+  const listeners = new Set<Listener>();
+  return {
+    get: () => state,
+    set(patch) {
+      const prev = state;
+      const p = typeof patch === 'function' ? patch(state) : patch;
+      state = { ...state, ...p };
+      for (const l of listeners) l(state, prev);
+    },
+    subscribe(l) {
+      listeners.add(l);
+      return () => listeners.delete(l);
+    },
+  };
+}
+
+/** Frames on the timeline. */
+export function timelineLength(t: Track | null): number {
+  if (!t) return 0;
+  return t.samples ? t.T - t.H + t.N : t.T;
+}
