@@ -1,0 +1,86 @@
+/** The onnxruntime adapter (backend choice, model checks) and manifest validation. */
+import { describe, expect, it } from 'vitest';
+import * as ort from 'onnxruntime-web';
+import * as ortNode from 'onnxruntime-node';
+import { chooseBackend, createNoiseModel, ModelError, verifyModelBytes } from '../../src/ort';
+import { parseManifest, ManifestError } from '../../src/manifest';
+import { maxAbsDiff, tinyBytes, tinyManifest } from './fixtures';
+
+const wasm = { backend: 'wasm' as const, executionProviders: ['wasm'], threads: 1, reason: 'test' };
+
+describe('chooseBackend', () => {
+  it('uses WASM threads only when cross-origin isolated, leaving a core to the page', () => {
+    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 8 }).threads).toBe(4);
+    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2 }).threads).toBe(1);
+    const c = chooseBackend({ wantWebGPU: false, hasWebGPU: true, crossOriginIsolated: false, hardwareConcurrency: 8 });
+    expect(c.threads).toBe(1);
+    expect(c.reason).toMatch(/not cross-origin isolated/);
+  });
+  it('falls back from WebGPU with a reason', () => {
+    expect(chooseBackend({ wantWebGPU: true, hasWebGPU: true, hasAdapter: true, crossOriginIsolated: true, hardwareConcurrency: 4 }).executionProviders).toEqual(['webgpu', 'wasm']);
+    const none = chooseBackend({ wantWebGPU: true, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 4 });
+    expect(none.backend).toBe('wasm');
+    expect(none.reason).toMatch(/WebGPU is not available/);
+    expect(chooseBackend({ wantWebGPU: true, hasWebGPU: true, hasAdapter: false, crossOriginIsolated: true, hardwareConcurrency: 4 }).reason).toMatch(/no adapter/);
+  });
+});
+
+describe('model checks', () => {
+  const m = tinyManifest();
+  it('refuses bytes whose size or sha256 differ from the manifest', async () => {
+    const b = tinyBytes();
+    await expect(verifyModelBytes(b.subarray(0, b.length - 1), m)).rejects.toThrow(/bytes, the manifest says/);
+    const flipped = b.slice();
+    flipped[1000] ^= 1;
+    await expect(verifyModelBytes(flipped, m)).rejects.toThrow(/sha256/);
+    await expect(verifyModelBytes(b, m)).resolves.toBeUndefined();
+  });
+  it('refuses a malformed model file with a ModelError', async () => {
+    const junk = new TextEncoder().encode('this is not an onnx model at all');
+    await expect(createNoiseModel(ort as never, junk, m, wasm, { skipVerify: true })).rejects.toBeInstanceOf(ModelError);
+  });
+  it('onnxruntime-web (WASM) and onnxruntime-node agree on the tiny model', async () => {
+    const a = await createNoiseModel(ort as never, tinyBytes(), m, wasm);
+    const b = await createNoiseModel(ortNode as never, tinyBytes(), m, { backend: 'cpu', executionProviders: ['cpu'], threads: 1, reason: 'test' });
+    const B = 3, n = B * m.n_pre * m.channels;
+    const x = new Float32Array(n).map((_, i) => Math.sin(i));
+    const c = new Float32Array(n).map((_, i) => Math.cos(i));
+    const t = Int32Array.from([1, 500, 991]);
+    const cm = Float32Array.from([1, 0, 1]);
+    const ea = await a.eps(x, t, c, cm, B), eb = await b.eps(x, t, c, cm, B);
+    expect(maxAbsDiff(ea, eb)).toBeLessThan(1e-5);
+    // the output depends on t and on the condition when cond_mask = 1 only
+    const c2 = c.map((v) => v + 1);
+    const ec = await a.eps(x, t, c2, cm, B);
+    const per = m.n_pre * m.channels;
+    expect(maxAbsDiff(ec.subarray(per, 2 * per), ea.subarray(per, 2 * per))).toBe(0);
+    expect(maxAbsDiff(ec.subarray(0, per), ea.subarray(0, per))).toBeGreaterThan(1e-4);
+    await a.release();
+    await b.release();
+  });
+});
+
+describe('parseManifest', () => {
+  const good = () => JSON.parse(JSON.stringify(tinyManifest()));
+  it('accepts the fixture manifest', () => {
+    expect(parseManifest(good()).joints.length).toBe(17);
+  });
+  const cases: [string, (m: Record<string, unknown>) => void, RegExp][] = [
+    ['not an object', () => undefined, /not a JSON object/],
+    ['newer format', (m) => { m.format = 99; }, /unsupported format/],
+    ['bad sha', (m) => { m.sha256 = 'xyz'; }, /sha256/],
+    ['channels', (m) => { m.channels = 47; }, /channels/],
+    ['parents', (m) => { (m.parents as number[])[3] = 9; }, /parents/],
+    ['steps', (m) => { m.default_steps = 7; }, /default_steps/],
+    ['groups', (m) => { (m.groups as Record<string, number[]>).torso = [99]; }, /groups.torso/],
+    ['mod_test', (m) => { m.mod_test = 2; }, /mod_test/],
+    ['missing id', (m) => { delete m.id; }, /"id"/],
+  ];
+  it.each(cases)('names the problem: %s', (_n, mutate, re) => {
+    const m = good();
+    mutate(m);
+    const input = _n === 'not an object' ? [1, 2] : m;
+    expect(() => parseManifest(input, 'x.json')).toThrow(ManifestError);
+    expect(() => parseManifest(input, 'x.json')).toThrow(re);
+  });
+});
