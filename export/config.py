@@ -98,7 +98,7 @@ _register(Preset(
 _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=30_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
-                      milestones=(15, 20, 25, 28), gamma=0.5, mod_train=0.8, bf16=True),
+                      milestones=(18, 23, 27, 29), gamma=0.5, mod_train=0.8, bf16=True),
     mod_test=1.0,
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(

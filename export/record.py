@@ -1,0 +1,81 @@
+"""Summarise a training run (its log.jsonl and config.json) as the training record
+that goes into the manifest, and as a Markdown file with the learning curve:
+
+    python -m export.record --ckpt-dir runs/h36m-web --out docs/training-h36m-web.md --json /tmp/rec.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+from pathlib import Path
+
+
+def load(ckpt_dir: Path) -> tuple[dict, list[dict], list[dict]]:
+    cfg = json.loads((ckpt_dir / "config.json").read_text())
+    rows = [json.loads(l) for l in (ckpt_dir / "log.jsonl").read_text().splitlines() if l.strip()]
+    # a resumed run re-logs the iterations after its last checkpoint: keep the last entry per iteration
+    loss = {r["it"]: r for r in rows if "loss" in r}
+    curve = {r["it"]: r for r in rows if r.get("kind") == "curve"}
+    return cfg, [loss[k] for k in sorted(loss)], [curve[k] for k in sorted(curve)]
+
+
+def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
+    cfg, loss, curve = load(ckpt_dir)
+    last = loss[-1]
+    every = max(1, len(loss) // 40)
+    return {
+        "preset": preset_name,
+        "iterations": last["it"],
+        "wall_clock_hours": round(last["wall_h"], 3),
+        "hardware": f"{cfg.get('host') or platform.machine()}, 2 CPU cores (shared with development work), no GPU",
+        "threads": cfg.get("threads"),
+        "config": cfg["preset"]["train"],
+        "model": cfg["preset"]["model"],
+        "params": cfg.get("params"),
+        "final_loss": round(sum(r["loss"] for r in loss[-10:]) / min(10, len(loss)), 5),
+        "loss_curve": [[r["it"], round(r["loss"], 5)] for r in loss[::every]] + [[last["it"], round(last["loss"], 5)]],
+        "learning_curve": [{k: c[k] for k in ("it", "ADE", "FDE", "windows", "K", "steps")} for c in curve],
+        "notes": notes,
+    }
+
+
+def markdown(rec: dict) -> str:
+    lines = [f"# Training record: {rec['preset']}", "",
+             f"- iterations: {rec['iterations']}, wall clock: {rec['wall_clock_hours']} h on {rec['hardware']}",
+             f"- parameters: {rec['params']}; model: {json.dumps(rec['model'])}",
+             f"- optimiser and schedule: {json.dumps(rec['config'])}",
+             f"- final training loss (mean of the last 10 log points): {rec['final_loss']}", ""]
+    if rec["notes"]:
+        lines += [rec["notes"], ""]
+    if rec["learning_curve"]:
+        c0 = rec["learning_curve"][0]
+        lines += ["## Learning curve (EMA weights)", "",
+                  f"ADE/FDE on every Nth test window ({c0['windows']} windows), K={c0['K']} samples, "
+                  f"{c0['steps']} DDIM steps (cheaper than the paper's K=50 / 100 steps, so higher numbers):", "",
+                  "| iteration | ADE | FDE |", "|---:|---:|---:|"]
+        lines += [f"| {c['it']} | {c['ADE']:.4f} | {c['FDE']:.4f} |" for c in rec["learning_curve"]]
+        lines.append("")
+    lines += ["## Training loss", "", "| iteration | loss |", "|---:|---:|"]
+    lines += [f"| {it} | {l:.4f} |" for it, l in rec["loss_curve"]]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ckpt-dir", required=True)
+    ap.add_argument("--preset", required=True)
+    ap.add_argument("--out", required=True, help="Markdown file")
+    ap.add_argument("--json", required=True, help="record JSON (for onnx_export --record)")
+    ap.add_argument("--notes", default="")
+    args = ap.parse_args(argv)
+    rec = record(Path(args.ckpt_dir), args.preset, args.notes)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(markdown(rec))
+    Path(args.json).write_text(json.dumps(rec))
+    print(f"iterations {rec['iterations']}, {rec['wall_clock_hours']} h, final loss {rec['final_loss']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
