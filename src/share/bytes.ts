@@ -149,7 +149,7 @@ export class ByteWriter {
     this.buf[this.length++] = v;
   }
 
-  /** Zigzag + LEB128 of a signed safe integer. */
+  /** Zigzag + LEB128 of a signed integer, |v| < 2^52. */
   svar(v: number): void {
     this.uvar(v >= 0 ? 2 * v : -2 * v - 1);
   }

@@ -1,11 +1,15 @@
 /**
- * Adaptive binary range coder (the LZMA scheme: 11-bit probabilities, shift-5
- * adaptation, carry propagation through a cache byte) and, on top of it, an
- * adaptive Exp-Golomb coder for signed integers with caller-chosen contexts.
+ * Adaptive binary range coder (LZMA's: 32-bit range, carry through a cache
+ * byte; here with 15-bit probabilities that adapt by 1/(n + 1.5) on their n-th
+ * use, settling at 1/40) and, on top of it, an adaptive Exp-Golomb coder for
+ * signed integers with caller-chosen contexts.
  *
  * Only integer arithmetic on values below 2^53, so encoder and decoder agree on
  * every engine. The decoder never reads outside its buffer (bytes past the end
- * read as 0) and reports how far it read, so the caller can tell a short stream.
+ * read as 0) and reports how far it read: a whole stream is read exactly to
+ * its last byte (overrun 0, unread 0).
+ *
+ * Share-link format 1 depends on every constant here.
  */
 
 const TOP = 2 ** 24;
@@ -113,6 +117,11 @@ export class RangeDecoder {
   /** Bytes consumed past the end of the buffer (0 for a whole stream). */
   get overrun(): number {
     return Math.max(0, this.pos - this.end);
+  }
+
+  /** Bytes of the buffer not consumed. */
+  get unread(): number {
+    return Math.max(0, this.end - this.pos);
   }
 
   bit(probs: Probs, i: number): number {
