@@ -14,8 +14,22 @@ export interface BenchRow {
   outside_share: number;
 }
 
-export const CONFIGS: { K: number; steps: number; sampler: SamplerKind }[] = [];
+export interface BenchConfig { K: number; steps: number; sampler: SamplerKind }
+
+/** K in {1, 10, 50} x DDIM steps in {100, 20, 10}, plus the rows of the accuracy-vs-cost table (K = 10). */
+export const CONFIGS: BenchConfig[] = [];
 for (const K of [1, 10, 50]) for (const steps of [100, 20, 10]) CONFIGS.push({ K, steps, sampler: 'ddim' });
+CONFIGS.push({ K: 10, steps: 50, sampler: 'ddim' }, { K: 10, steps: 5, sampler: 'ddim' });
+for (const steps of [20, 10, 5]) CONFIGS.push({ K: 10, steps, sampler: 'dpmpp' });
+
+export const configKey = (c: BenchConfig) => `${c.K}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}`;
+
+/** `--configs 10x100,10x5dpmpp`: a subset by key (empty: all). */
+export function selectConfigs(only: string | null | undefined): BenchConfig[] {
+  if (!only) return CONFIGS;
+  const keys = only.split(',');
+  return CONFIGS.filter((c) => keys.includes(configKey(c)));
+}
 
 /** A synthetic observation: the rest pose from bone lengths, slightly moving (no data clip). */
 export function syntheticObservation(m: Manifest): Float64Array {
@@ -38,7 +52,7 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
   const ctx = modelContext(m);
   const observed = syntheticObservation(m);
   // warm-up (session kernels, allocations)
-  await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps: 10, sampler, seed: 1 });
+  await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps: 5, sampler, seed: 1 });
   net = 0;
   const t0 = performance.now();
   for (let r = 0; r < reps; r++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, seed: r });

@@ -3,7 +3,7 @@ import { readFileSync } from 'node:fs';
 import { dirname, join } from 'node:path';
 import { parseManifest } from '../src/manifest';
 import { createNoiseModel, type OrtRuntime, type BackendChoice } from '../src/ort';
-import { CONFIGS, timePrediction } from './common';
+import { selectConfigs, timePrediction } from './common';
 
 async function main() {
   const [runtime, threadsArg, manPath, only] = process.argv.slice(2);
@@ -16,8 +16,7 @@ async function main() {
     : { backend: 'wasm', executionProviders: ['wasm'], threads, reason: 'bench' };
   const model = await createNoiseModel(ort, bytes, man, choice);
   const name = runtime === 'node' ? `node-ort-node-${threads}t` : `node-ort-web-wasm-${threads}t`;
-  for (const c of CONFIGS) {
-    if (only && !only.split(',').includes(`${c.K}x${c.steps}`)) continue;
+  for (const c of selectConfigs(only)) {
     console.log(JSON.stringify(await timePrediction(name, model, man, c.K, c.steps, c.sampler)));
   }
   await model.release();

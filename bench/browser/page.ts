@@ -1,7 +1,7 @@
 /** Browser half of `npm run bench`: onnxruntime-web WASM in headless Chromium. Results land in window.__bench. */
 import { parseManifest } from '../../src/manifest';
 import { createNoiseModel } from '../../src/ort';
-import { CONFIGS, timePrediction, type BenchRow } from '../common';
+import { selectConfigs, timePrediction, type BenchRow } from '../common';
 
 declare global { interface Window { __bench?: { rows: BenchRow[]; error?: string; done: boolean; isolated: boolean } } }
 
@@ -19,8 +19,7 @@ async function main() {
   const bytes = new Uint8Array(await (await fetch(`/models/${man.onnx}`)).arrayBuffer());
   for (const threads of threadsList) {
     const model = await createNoiseModel(ort, bytes, man, { backend: 'wasm', executionProviders: ['wasm'], threads, reason: 'bench' });
-    for (const c of CONFIGS) {
-      if (only && !only.split(',').includes(`${c.K}x${c.steps}`)) continue;
+    for (const c of selectConfigs(only)) {
       state.rows.push(await timePrediction(`chromium-wasm-${threads}t`, model, man, c.K, c.steps, c.sampler));
       (document.getElementById('out') as HTMLElement).textContent = JSON.stringify(state.rows, null, 1);
     }
