@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .config import DATASETS, Preset, get_preset
+from .config import DATASETS, get_preset
 from .data import DataError, load_protocol
 from .metrics import summarize, window_metrics
 from .predict import predict_windows
@@ -46,11 +46,6 @@ class OrtNet:
         return torch.from_numpy(out)
 
 
-def preset_for_manifest(man: dict) -> Preset:
-    preset = get_preset(man.get("training", {}).get("preset") or f"{man['dataset']}-web")
-    return preset
-
-
 def evaluate(args) -> dict:
     cfg = DATASETS[args.dataset]
     _, proto = load_protocol(cfg, args.data)
@@ -64,14 +59,15 @@ def evaluate(args) -> dict:
         row.update(model="zero-velocity", samples=1)
     else:
         model = Path(args.model)
-        man_path = model.with_suffix(".json")
+        man_path = model.with_suffix(".json")     # variants (<id>.int8.onnx) have their own manifest
         if not model.is_file():
             raise SystemExit(f"error: model file not found: {model}")
         man = json.loads(man_path.read_text()) if man_path.exists() else {}
         if man and man.get("dataset") != args.dataset:
             raise SystemExit(f"error: {model} is a {man.get('dataset')} model, not {args.dataset}")
-        preset = get_preset("h36m-web" if args.dataset == "h36m" else "humaneva-web")
+        preset = get_preset(man.get("training", {}).get("preset") or f"{args.dataset}-web")
         steps = args.steps or man.get("default_steps", preset.default_steps)
+        args.sampler = args.sampler or man.get("default_sampler", "ddim")
         net = OrtNet(model, args.threads)
         samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                   sampler=args.sampler, batch_windows=args.batch_windows,
@@ -96,7 +92,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dataset", required=True, choices=sorted(DATASETS))
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
-    ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default="ddim")
+    ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default=None, help="default: the manifest's")
     ap.add_argument("--grid", choices=["uniform", "quadratic"], default="uniform", help="time grid")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
