@@ -4,18 +4,23 @@
  * store -> view and UI.
  */
 import './style.css';
+import { readModelBvh } from '../src/bvh';
 import { parseManifest } from '../src/manifest';
 import { toModelSpace } from '../src/pose';
 import { randomSeed } from '../src/rng';
+import { ShareError, decodeShare, encodeShare, payloadFromUrl, readShareHeader, shareUrl } from '../src/share/codec';
 import { Cancelled, Engine } from './engine';
 import { examplesFor } from './examples';
 import { type ExampleRef, SourceError, exampleSource, fileSource, poseSource, restSource } from './sources';
 import { mirrorPose, restPose } from './skeleton';
-import { type ModelEntry, type Source, createStore, initialState, playhead, timelineLength } from './state';
+import { download, fileStem, predictionJson, sampleBvh } from './export';
+import { restoreShared, sharedViewOf } from './share';
+import { type AppState, type ModelEntry, type Samples, type Source, type TeachData, createStore, initialState, playhead, timelineLength } from './state';
+import { knownDistance, maskAt, teachBranches } from './teach';
 import { continueWith, observedWindow, poseAt, trackFromSource, withSamples } from './track';
 import { bindUi } from './ui';
 import { View } from './view';
-import type { DoneOut, PredictWindow } from './protocol';
+import type { DoneOut, PredictMessage, PredictWindow } from './protocol';
 
 const store = createStore(initialState());
 const engine = new Engine();
@@ -60,10 +65,11 @@ async function readModelIndex(): Promise<ModelEntry[]> {
   return out.length ? out : fallback;
 }
 
-async function loadModel(id: string, opts: { keepSource?: boolean } = {}): Promise<void> {
+/** Load a model; `skipSource`: leave the observation to the caller (a share link restores its own). */
+async function loadModel(id: string, opts: { keepSource?: boolean; skipSource?: boolean } = {}): Promise<boolean> {
   const s = store.get();
   const entry = s.models.find((m) => m.id === id);
-  if (!entry) return;
+  if (!entry) return false;
   if (running !== null) cancelPrediction();
   const prevStatus = s.status === 'loading' ? 'ready' : s.status;
   const hadModel = !!s.manifest;
@@ -110,16 +116,24 @@ async function loadModel(id: string, opts: { keepSource?: boolean } = {}): Promi
     }
     if (!(sameSkeleton && opts.keepSource && store.get().source)) {
       exampleCache.clear();
-      store.set({ target: null, editor: { open: false, pose: null, undo: [], active: null }, selected: null });
-      const ex = examplesFor(manifest.id);
-      if (ex.length) await useExample(ex[0]);
-      else useSource(restSource(manifest));
+      store.set({ target: null, editor: { open: false, pose: null, undo: [], active: null }, selected: null, teach: closedTeach() });
+      if (!opts.skipSource) await useDefaultSource();
     }
+    return true;
   } catch (e) {
-    if (e instanceof Cancelled) return;
+    if (e instanceof Cancelled) return false;
     // the previous model (if any) keeps working: the worker swaps only after a successful load
     store.set({ loading: null, modelError: errorText(e), status: hadModel ? prevStatus : 'error', modelId: store.get().modelId });
+    return false;
   }
+}
+
+async function useDefaultSource(): Promise<void> {
+  const m = store.get().manifest;
+  if (!m) return;
+  const ex = examplesFor(m.id);
+  if (ex.length) await useExample(ex[0]);
+  else useSource(restSource(m));
 }
 
 // ---------------------------------------------------------------- sources
@@ -137,6 +151,8 @@ function useSource(src: Source): void {
     predictError: null,
     status: s.status === 'done' ? 'ready' : s.status,
     settings: { ...s.settings, reference: track.gt ? 'gt' : 0 },
+    shared: null,
+    teach: closedTeach(),
   }));
   playhead.frame = 0;
 }
@@ -212,7 +228,11 @@ function buildWindow(): { window: PredictWindow; parts?: string[]; target?: Floa
   if (!parts.length) return 'Pick at least one body part to control.';
   let reference: Float64Array;
   const ref = s.settings.reference;
-  if (ref === 'gt') {
+  if (ref === 'link') {
+    const r = s.shared?.view.reference;
+    if (!r || r.length !== N * C) return 'The shared link carried no reference motion: choose another reference.';
+    reference = r.slice();
+  } else if (ref === 'gt') {
     if (!t.gtModel) return 'This observation has no real continuation: choose a sample as the reference (predict first), or load a clip of at least ' + ((t.N / m.fps).toFixed(1)) + ' s.';
     reference = new Float64Array(N * C);
     reference.set(observed, 0);
@@ -222,6 +242,12 @@ function buildWindow(): { window: PredictWindow; parts?: string[]; target?: Floa
     reference = t.samples.motion.slice(ref * N * C, (ref + 1) * N * C);
   }
   return { window: { observed, reference }, parts, reference: reference.slice() };
+}
+
+type Request = Omit<PredictMessage, 'type' | 'id'>;
+interface Extras {
+  target?: Float64Array;
+  reference?: Float64Array;
 }
 
 function runPrediction(): void {
@@ -234,9 +260,15 @@ function runPrediction(): void {
   }
   const st = s.settings;
   const K = Math.max(1, Math.min(50, Math.round(st.samples) || 1));
-  const req = { window: w.window, mode: st.mode, parts: w.parts, samples: K, steps: st.steps, sampler: st.sampler, seed: Math.trunc(st.seed) >>> 0 };
+  store.set({ settings: { ...st, samples: K }, teach: s.teach.open ? closedTeach() : s.teach });
+  startPrediction({ window: w.window, mode: st.mode, parts: w.parts, samples: K, steps: st.steps, sampler: st.sampler, seed: Math.trunc(st.seed) >>> 0 }, w);
+}
+
+/** Send a request to the worker; its samples replace the track's when it finishes (unless the observation changed meanwhile). */
+function startPrediction(req: Request, extras: Extras, note?: string): void {
+  const s = store.get();
   const trackAtStart = s.track;
-  store.set({ status: 'sampling', progress: { step: 0, steps: st.steps }, predictError: null, predictNote: null, settings: { ...st, samples: K } });
+  store.set({ status: 'sampling', progress: { step: 0, steps: req.steps }, predictError: null, predictNote: null });
   const { id, done } = engine.predict(req, timed('message', (step: number, steps: number) => {
     if (running === id) store.set({ progress: { step, steps } });
   }));
@@ -246,13 +278,14 @@ function runPrediction(): void {
       if (running !== id) return;
       running = null;
       const cur = store.get();
-      if (cur.track !== trackAtStart) return; // the observation changed meanwhile
+      if (cur.track !== trackAtStart || !trackAtStart) return; // the observation changed meanwhile
       const track = withSamples(trackAtStart, {
-        K: d.samples, motion: d.motion, mode: req.mode, parts: req.parts ?? [], seed: req.seed, steps: req.steps, sampler: req.sampler, ms: d.ms,
-        target: w.target, reference: w.reference,
+        K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, origin: 'model',
+        mode: req.mode, parts: req.parts ?? [], seed: req.seed, steps: req.steps, sampler: req.sampler, ms: d.ms,
+        target: extras.target, reference: extras.reference,
       });
       const selected = cur.selected !== null && cur.selected < d.samples ? cur.selected : null;
-      store.set({ track, status: 'done', progress: null, selected, predictNote: `${d.samples} sample${d.samples > 1 ? 's' : ''} × ${req.steps} ${req.sampler.toUpperCase()} steps in ${(d.ms / 1000).toFixed(2)} s · seed ${req.seed}` });
+      store.set({ track, status: 'done', progress: null, selected, predictNote: `${note ?? ''}${d.samples} sample${d.samples > 1 ? 's' : ''} × ${req.steps} ${req.sampler.toUpperCase()} steps in ${(d.ms / 1000).toFixed(2)} s · seed ${req.seed}` });
       if (!Number.isFinite(marks.firstPrediction)) {
         performance.mark('first-prediction-done');
         marks = { ...marks, firstPrediction: performance.now() };
@@ -273,6 +306,7 @@ function runPrediction(): void {
 }
 
 function cancelPrediction(): void {
+  if (teachRun !== null) engine.cancel(teachRun);
   if (running === null) return;
   const id = running;
   engine.cancel(id);
@@ -292,6 +326,246 @@ function resetTrack(): void {
   const src = store.get().source;
   if (running !== null) cancelPrediction();
   if (src) useSource(src);
+}
+
+// ---------------------------------------------------------------- share links
+
+/** Encode the samples on screen into a link; show it, copy it when the browser allows. */
+function shareView(): void {
+  const s = store.get();
+  const m = s.manifest;
+  const sm = s.track?.samples ?? null;
+  const fail = (error: string) => store.set({ share: { url: null, bytes: 0, of: sm, note: null, error } });
+  if (!m || !sm || s.status === 'sampling' || s.status === 'loading') return;
+  const view = sharedViewOf(s);
+  if (typeof view === 'string') return fail(view);
+  let payload: string;
+  try {
+    payload = encodeShare(view, m);
+  } catch (e) {
+    return fail(e instanceof ShareError ? `Cannot make a link: ${e.message}` : `Cannot make a link: ${errorText(e)}`);
+  }
+  const url = shareUrl(location.href, payload);
+  const bytes = new TextEncoder().encode(url).length;
+  store.set({ share: { url, bytes, of: sm, note: null, error: null } });
+  const noted = (note: string) => {
+    if (store.get().share.url === url) store.set((st) => ({ share: { ...st.share, note } }));
+  };
+  try {
+    const clip = navigator.clipboard;
+    if (!clip?.writeText) {
+      noted('Select the link and copy it.');
+      return;
+    }
+    clip.writeText(url).then(
+      () => noted('Copied to the clipboard.'),
+      () => noted('Select the link and copy it (the browser did not allow copying).'),
+    );
+  } catch {
+    noted('Select the link and copy it.');
+  }
+}
+
+function linkFailed(e: unknown, first: boolean): string {
+  const why = (e instanceof ShareError ? e.message : errorText(e)).replace(/[\s.]+$/, '');
+  return `Could not open the shared link: ${why}${/[?!]$/.test(why) ? '' : '.'} ${first ? 'The app opened its default view instead.' : 'The current view is unchanged.'}`;
+}
+
+/**
+ * Open a share link: pick (and load, when needed) the model it names, decode it
+ * against that manifest, and show its samples without running the model. Any
+ * failure leaves a banner and the default (or current) view.
+ */
+async function openLink(payload: string, first: boolean): Promise<void> {
+  let header;
+  try {
+    header = readShareHeader(payload);
+  } catch (e) {
+    store.set({ linkError: linkFailed(e, first) });
+    if (first) await useDefaultModel();
+    return;
+  }
+  const s = store.get();
+  const entry = s.models.find((x) => x.id === header.modelId);
+  if (!entry) {
+    const have = s.models.map((x) => x.id).join(', ');
+    store.set({ linkError: `Could not open the shared link: it is for the model “${header.modelId}”, which this app does not have (it has ${have}). ${first ? 'The app opened its default view instead.' : 'The current view is unchanged.'}` });
+    if (first) await useDefaultModel();
+    return;
+  }
+  if (running !== null) cancelPrediction();
+  const switched = s.modelId !== entry.id || !s.manifest;
+  if (switched) {
+    const ok = await loadModel(entry.id, { skipSource: true });
+    if (!ok) {
+      store.set({ linkError: `Could not open the shared link: the model ${entry.label} did not load.` });
+      if (first && !store.get().manifest) await useDefaultModel();
+      else if (!store.get().source) await useDefaultSource();
+      return;
+    }
+  }
+  const m = store.get().manifest!;
+  const t0 = performance.now();
+  try {
+    const view = decodeShare(payload, m);
+    const r = restoreShared(view, m, performance.now() - t0);
+    store.set((st) => ({
+      source: r.source, sourceError: null, track: r.track, selected: null, progress: null, predictError: null,
+      settings: { ...st.settings, ...r.settings }, target: r.target,
+      editor: { open: false, pose: null, undo: [], active: null },
+      shared: { view, bytes: new TextEncoder().encode(location.href).length }, linkError: null, teach: closedTeach(),
+      status: 'done',
+      predictNote: `Shared view: ${view.samples} sample${view.samples > 1 ? 's' : ''} (${view.mode}, ${view.steps} ${view.sampler.toUpperCase()} steps, seed ${view.seed}) decoded from the link, not re-run.`,
+    }));
+    playhead.frame = 0;
+    playhead.playing = true;
+  } catch (e) {
+    store.set({ linkError: linkFailed(e, first || switched) });
+    // a new model needs an observation of its own skeleton
+    if (first || switched || !store.get().source) await useDefaultSource();
+  }
+}
+
+async function useDefaultModel(): Promise<void> {
+  const { models } = store.get();
+  const wantId = params.get('model');
+  const chosen = models.find((m) => m.id === wantId) ?? models.find((m) => m.isDefault) ?? models[0];
+  if (chosen) await loadModel(chosen.id);
+}
+
+/** Run the model again on the link's own inputs (observation, target, reference, parts) with its seed, steps and sampler. */
+function resample(): void {
+  const s = store.get();
+  const sh = s.shared, m = s.manifest;
+  if (!sh || !m || !s.track || s.source?.kind !== 'link' || s.status === 'sampling' || s.status === 'loading') return;
+  const v = sh.view;
+  const J = m.joints.length;
+  const window: PredictWindow = { observed: toModelSpace(v.observation, m.t_his, J) };
+  if (v.target) window.target = v.target.slice();
+  if (v.reference) window.reference = v.reference.slice();
+  store.set((st) => ({ settings: { ...st.settings, samples: v.samples, steps: v.steps, sampler: v.sampler, seed: v.seed, mode: v.mode, parts: v.parts?.slice() ?? [] } }));
+  startPrediction(
+    { window, mode: v.mode, parts: v.parts?.slice(), samples: v.samples, steps: v.steps, sampler: v.sampler, seed: v.seed },
+    { target: v.target?.slice(), reference: v.reference?.slice() },
+    'Re-sampled from the link: ',
+  );
+}
+
+// ---------------------------------------------------------------- export
+
+function exportJson(): void {
+  const s = store.get();
+  const out = predictionJson(s);
+  if (typeof out === 'string') return void store.set({ predictError: out });
+  download(`${fileStem(s)}.json`, JSON.stringify(out), 'application/json');
+}
+
+function exportBvh(): void {
+  const s = store.get();
+  const k = s.selected ?? 0;
+  try {
+    const out = sampleBvh(s, k);
+    if (typeof out !== 'string') return void store.set({ predictError: out.error });
+    download(`${fileStem(s)}-sample${k + 1}.bvh`, out, 'text/plain');
+  } catch (e) {
+    store.set({ predictError: `BVH export failed: ${errorText(e)}` });
+  }
+}
+
+// ---------------------------------------------------------------- teaching view
+
+const TEACH_SAMPLES = 1;
+const TEACH_MAX_STEPS = 100;
+let teachRun: number | null = null;
+let teachTimer: ReturnType<typeof setInterval> | null = null;
+
+function closedTeach(): AppState['teach'] {
+  stopTeachTimer();
+  if (teachRun !== null) engine.cancel(teachRun); // its answer restores the status
+  return { open: false, busy: false, error: null, data: null, step: 0, playing: false };
+}
+
+function stopTeachTimer(): void {
+  if (teachTimer !== null) clearInterval(teachTimer);
+  teachTimer = null;
+}
+
+/** Open the teaching view: one traced sampling of the current mode (K = 1), every step recorded in the worker. */
+function openTeach(): void {
+  const s = store.get();
+  const m = s.manifest, t = s.track;
+  if (!m || !t || s.status === 'loading' || s.status === 'sampling' || s.editor.open) return;
+  const w = buildWindow();
+  if (typeof w === 'string') {
+    store.set({ teach: { ...closedTeach(), open: true, error: w } });
+    return;
+  }
+  const st = s.settings;
+  const req: Request = { window: w.window, mode: st.mode, parts: w.parts, samples: TEACH_SAMPLES, steps: st.steps, sampler: st.sampler, seed: Math.trunc(st.seed) >>> 0, trace: { maxSteps: TEACH_MAX_STEPS } };
+  const observed = w.window.observed.slice();
+  const prevStatus = s.status;
+  const trackAtStart = t;
+  store.set({ teach: { ...closedTeach(), open: true, busy: true }, status: 'sampling', progress: { step: 0, steps: req.steps }, predictError: null });
+  const { id, done } = engine.predict(req, (step, steps) => {
+    if (teachRun === id) store.set({ progress: { step, steps } });
+  });
+  teachRun = id;
+  const back = () => (store.get().track?.samples ? 'done' : prevStatus === 'done' ? 'done' : 'ready');
+  done.then(
+    (d) => {
+      if (teachRun !== id) return;
+      teachRun = null;
+      const cur = store.get();
+      if (!d.trace || cur.track !== trackAtStart || !cur.teach.open) {
+        store.set({ status: back(), progress: null, teach: cur.teach.open ? { ...cur.teach, busy: false } : closedTeach() });
+        return;
+      }
+      const data: TeachData = {
+        ...d.trace, mode: req.mode, K: d.samples, N: t.N, H: t.H, L: m.n_pre, C: m.channels, J: t.J, sampler: req.sampler, seed: req.seed,
+        observed, root: [t.root[0], t.root[1], t.root[2]], parts: req.parts ?? [], targetFrames: w.target ? w.target.length / m.channels : 0,
+      };
+      store.set({ status: back(), progress: null, teach: { open: true, busy: false, error: null, data, step: 0, playing: false } });
+      playhead.frame = Math.max(0, t.T - t.H);
+      playhead.playing = true;
+    },
+    (e) => {
+      if (teachRun !== id) return;
+      teachRun = null;
+      const cur = store.get();
+      const error = e instanceof Cancelled ? 'Cancelled.' : `The traced run failed: ${errorText(e)}`;
+      store.set({ status: back(), progress: null, teach: { ...cur.teach, busy: false, error } });
+    },
+  );
+}
+
+function closeTeach(): void {
+  store.set({ teach: closedTeach() });
+}
+
+function teachStep(i: number): void {
+  const tc = store.get().teach;
+  if (!tc.data) return;
+  const step = Math.max(0, Math.min(tc.data.index.length - 1, Math.round(i)));
+  if (step !== tc.step) store.set({ teach: { ...tc, step } });
+}
+
+function teachPlay(on: boolean): void {
+  const tc = store.get().teach;
+  if (!tc.data) return;
+  stopTeachTimer();
+  if (!on) return void store.set({ teach: { ...tc, playing: false } });
+  const last = tc.data.index.length - 1;
+  store.set({ teach: { ...tc, playing: true, step: tc.step >= last ? 0 : tc.step } });
+  teachTimer = setInterval(() => {
+    const cur = store.get().teach;
+    if (!cur.open || !cur.data || !cur.playing) return stopTeachTimer();
+    if (cur.step >= cur.data.index.length - 1) {
+      stopTeachTimer();
+      store.set({ teach: { ...cur, playing: false } });
+      return;
+    }
+    store.set({ teach: { ...cur, step: cur.step + 1 } });
+  }, 120);
 }
 
 // ---------------------------------------------------------------- pose editor
@@ -397,6 +671,15 @@ const actions = {
   select(k: number | null) {
     store.set({ selected: k });
   },
+  share: shareView,
+  resample,
+  exportJson,
+  exportBvh,
+  openTeach,
+  closeTeach,
+  teachStep,
+  teachPlay,
+  dismissLinkError: () => store.set({ linkError: null }),
   openEditor,
   closeEditor: () => store.set((s) => ({ editor: { ...s.editor, open: false, active: null } })),
   editorFrom,
@@ -442,7 +725,7 @@ function frame(now: number): void {
   const dt = Math.min(0.1, (now - last) / 1000);
   last = now;
   const s = store.get();
-  const n = timelineLength(s.track);
+  const n = timelineLength(s.track, !!(s.teach.open && s.teach.data));
   const fps = s.manifest?.fps ?? 50;
   if (n > 0 && playhead.playing && !s.editor.open) {
     playhead.frame += dt * fps * playhead.speed;
@@ -514,7 +797,62 @@ const hook = {
   get renderer() { return view ? { software: view.software, name: view.rendererName } : null; },
   get errors() {
     const s = store.get();
-    return { model: s.modelError, source: s.sourceError, predict: s.predictError, editor: s.editorError, webgl: s.webglError };
+    return { model: s.modelError, source: s.sourceError, predict: s.predictError, editor: s.editorError, webgl: s.webglError, link: s.linkError, share: s.share.error };
+  },
+  /** Final spectra [L][C] of each current sample. */
+  get spectra() {
+    const sm = store.get().track?.samples;
+    if (!sm) return null;
+    const per = sm.spectra.length / sm.K;
+    return Array.from({ length: sm.K }, (_, k) => sm.spectra.slice(k * per, (k + 1) * per));
+  },
+  /** Where the current samples came from ('model' | 'link'). */
+  get origin() { return store.get().track?.samples?.origin ?? null; },
+  /** The share field (url, bytes) and the link this view was opened from. */
+  get share() {
+    const s = store.get();
+    const fresh = s.share.of === (s.track?.samples ?? null);
+    return { url: fresh ? s.share.url : null, bytes: fresh ? s.share.bytes : 0, error: s.share.error, linkError: s.linkError, shared: s.shared ? { mode: s.shared.view.mode, samples: s.shared.view.samples, seed: s.shared.view.seed, steps: s.shared.view.steps, sampler: s.shared.view.sampler, parts: s.shared.view.parts ?? [] } : null };
+  },
+  /** A BVH text read back with the model's skeleton (src/bvh readModelBvh): positions [frames][J][3]. */
+  readBvh(text: string) {
+    const m = store.get().manifest;
+    if (!m) return null;
+    const mo = readModelBvh(text, m);
+    return { frames: mo.frames, joints: mo.joints, fps: mo.fps, data: Array.from(mo.data) };
+  },
+  /** The teaching view: state, and the four branches (model space [N][C]) at a recorded step. */
+  get teach() {
+    const tc = store.get().teach;
+    const d = tc.data;
+    return {
+      open: tc.open, busy: tc.busy, error: tc.error, step: tc.step, playing: tc.playing,
+      steps: d ? d.index.length : 0, mode: d?.mode ?? null,
+      info: d ? { index: d.index[tc.step], t: d.t[tc.step], tPrev: d.tPrev[tc.step], late: maskAt(d, tc.step).late } : null,
+    };
+  },
+  teachBranches(step?: number) {
+    const tc = store.get().teach;
+    if (!tc.data) return null;
+    const b = teachBranches(tc.data, step ?? tc.step);
+    return { known: Array.from(b.known), unknown: Array.from(b.unknown), merged: Array.from(b.merged), x0: Array.from(b.x0) };
+  },
+  /** Mean distance (m) of the noisy-observation branch to the observation over the observed frames, at a recorded step. */
+  teachKnownDistance(step: number) {
+    const d = store.get().teach.data;
+    return d ? knownDistance(d, step) : null;
+  },
+  /** Known cells of the mask in force at a recorded step: per frame, how many root-less joints are known. */
+  teachMask(step?: number) {
+    const tc = store.get().teach;
+    const d = tc.data;
+    if (!d) return null;
+    const { mask } = maskAt(d, step ?? tc.step);
+    return Array.from({ length: d.N }, (_, f) => {
+      let n = 0;
+      for (let c = 0; c < d.C; c += 3) n += mask[f * d.C + c];
+      return n;
+    });
   },
 };
 Object.defineProperty(window, '__humanmac', { value: Object.freeze(hook), writable: false, configurable: false });
@@ -522,10 +860,15 @@ Object.defineProperty(window, '__humanmac', { value: Object.freeze(hook), writab
 async function init(): Promise<void> {
   const gpu = 'gpu' in navigator && !!(navigator as Navigator & { gpu?: unknown }).gpu;
   const models = await readModelIndex();
-  const wantId = params.get('model');
-  const chosen = models.find((m) => m.id === wantId) ?? models.find((m) => m.isDefault) ?? models[0];
   store.set({ models, hasWebGPU: gpu, wantWebGPU: gpu && params.get('webgpu') === '1' });
-  await loadModel(chosen.id);
+  const payload = payloadFromUrl(location.href);
+  if (payload !== null) await openLink(payload, true);
+  else await useDefaultModel();
+  // a link pasted into this tab's address bar
+  window.addEventListener('hashchange', () => {
+    const p = payloadFromUrl(location.href);
+    if (p !== null && store.get().status !== 'loading') void openLink(p, false);
+  });
 }
 
 window.addEventListener('unhandledrejection', (e) => {

@@ -40,6 +40,8 @@ export interface PredictMessage {
   steps: number;
   sampler: SamplerKind;
   seed: number;
+  /** Record every sampler step (the teaching view): at most this many steps, evenly spread, the last included. */
+  trace?: { maxSteps: number };
 }
 
 export interface CancelMessage {
@@ -79,9 +81,39 @@ export interface DoneOut {
   id: number;
   /** [K][N][C] model space. */
   motion: Float64Array;
+  /** [K][L][C] final DCT spectra (all that a sample is: motion = D^-1[:, :L] spectra). */
+  spectra: Float64Array;
   samples: number;
   ms: number;
   condUsed: number[];
+  /** Only for a request with `trace`. */
+  trace?: TraceOut;
+}
+
+/**
+ * The recorded steps of one traced sampling, B = K rows (one window). S = the
+ * number of recorded steps; per recorded step s (in sampling order):
+ * x / x0 spectra [S][B][L][C], known / unknown motions [S][B][N][C].
+ */
+export interface TraceOut {
+  /** Sampler steps of the run. */
+  steps: number;
+  /** 0-based index (sampling order) of each recorded step [S]. */
+  index: Int32Array;
+  t: Int32Array;
+  tPrev: Int32Array;
+  /** The sample after completion (Eq. 7), spectra. */
+  x: Float32Array;
+  /** The x0 estimate, spectra. */
+  x0: Float32Array;
+  /** Eq. 5: the known motion noised to t_prev. */
+  known: Float32Array;
+  /** Eq. 6: the denoised motion before merging. */
+  unknown: Float32Array;
+  /** Time-domain masks [N][C] (1 = known); lateMask (switch) is used once t <= lateT. */
+  mask: Uint8Array;
+  lateMask?: Uint8Array;
+  lateT: number;
 }
 
 export interface CancelledOut {

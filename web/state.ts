@@ -10,6 +10,8 @@
 import type { Manifest } from '../src/manifest';
 import type { Mode } from '../src/completion';
 import type { SamplerKind } from '../src/sampler';
+import type { SharedView } from '../src/share/codec';
+import type { TraceOut } from './protocol';
 import type { Errors } from './skeleton';
 
 export type Status = 'loading' | 'ready' | 'sampling' | 'done' | 'error';
@@ -25,7 +27,7 @@ export interface ModelEntry {
 
 /** Where the observation comes from: positions at the model's fps and skeleton. */
 export interface Source {
-  kind: 'example' | 'rest' | 'bvh' | 'pose';
+  kind: 'example' | 'rest' | 'bvh' | 'pose' | 'link';
   label: string;
   frames: number;
   /** [frames][J][3], world, metres, z up. */
@@ -42,6 +44,12 @@ export interface Samples {
   motion: Float64Array;
   /** [K][N][J][3] world, root held at track.root. */
   world: Float32Array;
+  /** [K][L][C] final DCT spectra (what a share link stores). */
+  spectra: Float64Array;
+  /** 1 if the network's conditioning was used (mod_test draw). */
+  conditioned: boolean;
+  /** Where the samples came from: the model, or decoded from a share link. */
+  origin: 'model' | 'link';
   mode: Mode;
   parts: string[];
   seed: number;
@@ -83,8 +91,8 @@ export interface Settings {
   mode: Mode;
   parts: string[];
   switchFrames: number;
-  /** Control reference: the ground-truth continuation or a sample index. */
-  reference: 'gt' | number;
+  /** Control reference: the ground-truth continuation, a sample index, or the reference a share link carried. */
+  reference: 'gt' | 'link' | number;
 }
 
 export interface Editor {
@@ -94,6 +102,50 @@ export interface Editor {
   undo: Float32Array[];
   /** Joint being dragged, for highlighting. */
   active: number | null;
+}
+
+/** The share field: the link of `of` (the samples it was made from; stale once they change). */
+export interface ShareState {
+  url: string | null;
+  bytes: number;
+  of: Samples | null;
+  note: string | null;
+  error: string | null;
+}
+
+/** A view restored from a share link (for Re-sample and the link's control reference). */
+export interface SharedInfo {
+  view: SharedView;
+  bytes: number;
+}
+
+/** One traced sampling for the teaching view (sample 0 of K is shown). */
+export interface TeachData extends TraceOut {
+  mode: Mode;
+  K: number;
+  N: number;
+  H: number;
+  L: number;
+  C: number;
+  J: number;
+  sampler: SamplerKind;
+  seed: number;
+  /** The observation, model space [H][C], and the root the skeletons stand at. */
+  observed: Float64Array;
+  root: [number, number, number];
+  /** Parts (control) and target frames (switch), for the captions. */
+  parts: string[];
+  targetFrames: number;
+}
+
+export interface TeachState {
+  open: boolean;
+  busy: boolean;
+  error: string | null;
+  data: TeachData | null;
+  /** Index into data's recorded steps. */
+  step: number;
+  playing: boolean;
 }
 
 export interface AppState {
@@ -122,6 +174,11 @@ export interface AppState {
   editor: Editor;
   editorError: string | null;
   webglError: string | null;
+  share: ShareState;
+  /** Opening a share link failed: shown as a banner. */
+  linkError: string | null;
+  shared: SharedInfo | null;
+  teach: TeachState;
 }
 
 /** Playback lives outside the store: it changes every frame and only the view and timeline read it. */
@@ -153,6 +210,10 @@ export function initialState(): AppState {
     editor: { open: false, pose: null, undo: [], active: null },
     editorError: null,
     webglError: null,
+    share: { url: null, bytes: 0, of: null, note: null, error: null },
+    linkError: null,
+    shared: null,
+    teach: { open: false, busy: false, error: null, data: null, step: 0, playing: false },
   };
 }
 
@@ -182,8 +243,8 @@ export function createStore(init: AppState): Store {
   };
 }
 
-/** Frames on the timeline. */
-export function timelineLength(t: Track | null): number {
+/** Frames on the timeline (the teaching view shows a whole window, samples or not). */
+export function timelineLength(t: Track | null, teach = false): number {
   if (!t) return 0;
-  return t.samples ? t.T - t.H + t.N : t.T;
+  return t.samples || teach ? t.T - t.H + t.N : t.T;
 }

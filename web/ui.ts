@@ -7,6 +7,8 @@ import type { SamplerKind } from '../src/sampler';
 import { validStepCounts } from '../src/schedule';
 import type { Actions } from './main';
 import { examplesFor } from './examples';
+import { sizeText } from './share';
+import { bindTeach } from './teach';
 import { type AppState, type Layout, type Source, type Store, playhead, timelineLength } from './state';
 
 const $ = <T extends HTMLElement = HTMLElement>(id: string): T => {
@@ -58,11 +60,16 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     cont: $<HTMLButtonElement>('continue'), reset: $<HTMLButtonElement>('reset-track'), share: $<HTMLButtonElement>('share'),
     editorBar: $('editor-bar'), editorError: $('editor-error'), dropzone: $('dropzone'), webglError: $('webgl-error'), chip: $('status-chip'),
     tagline: $('tagline'),
+    shareBox: $('share-box'), shareUrl: $<HTMLInputElement>('share-url'), shareSize: $('share-size'), shareEncodeError: $('share-encode-error'),
+    sharedBox: $('shared-box'), sharedText: $('shared-text'), resample: $<HTMLButtonElement>('resample'),
+    exportJson: $<HTMLButtonElement>('export-json'), exportBvh: $<HTMLButtonElement>('export-bvh'), teach: $<HTMLButtonElement>('teach'),
+    linkError: $('share-error'), linkErrorText: $('share-error-text'), linkErrorClose: $('share-error-close'),
     play: $<HTMLButtonElement>('play'), timeline: $<HTMLInputElement>('timeline'), trackBg: $('track-bg'), time: $('time'), speed: $<HTMLSelectElement>('speed'),
   };
   /** The last file source, so the source menu can switch back to it. */
   let lastFile: Source | null = null;
   let lastPose: Source | null = null;
+  let lastLink: Source | null = null;
   const settings = (patch: Partial<AppState['settings']>) => store.set((s) => ({ settings: { ...s.settings, ...patch } }));
 
   // ------------------------------------------------------------ events
@@ -78,6 +85,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
       if (ref) actions.useExample(ref);
     } else if (v === 'file' && lastFile) actions.usePrevious(lastFile);
     else if (v === 'pose' && lastPose) actions.usePrevious(lastPose);
+    else if (v === 'link' && lastLink) actions.usePrevious(lastLink);
   });
   el.file.addEventListener('change', () => {
     const f = el.file.files?.[0];
@@ -128,7 +136,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     settings({ switchFrames: n });
   });
   el.editTarget.addEventListener('click', () => actions.openEditor());
-  el.reference.addEventListener('change', () => settings({ reference: el.reference.value === 'gt' ? 'gt' : Number(el.reference.value) }));
+  el.reference.addEventListener('change', () => settings({ reference: el.reference.value === 'gt' || el.reference.value === 'link' ? el.reference.value : Number(el.reference.value) }));
   el.predict.addEventListener('click', () => actions.predict());
   el.cancel.addEventListener('click', () => actions.cancel());
   el.layout.addEventListener('click', (e) => {
@@ -138,6 +146,14 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
   el.showGt.addEventListener('change', () => store.set({ showGt: el.showGt.checked }));
   el.cont.addEventListener('click', () => actions.continueSample());
   el.reset.addEventListener('click', () => actions.resetTrack());
+  el.share.addEventListener('click', () => actions.share());
+  el.shareUrl.addEventListener('focus', () => el.shareUrl.select());
+  el.resample.addEventListener('click', () => actions.resample());
+  el.exportJson.addEventListener('click', () => actions.exportJson());
+  el.exportBvh.addEventListener('click', () => actions.exportBvh());
+  el.teach.addEventListener('click', () => actions.openTeach());
+  el.linkErrorClose.addEventListener('click', () => actions.dismissLinkError());
+  const teach = bindTeach(store, actions);
   el.editorBar.addEventListener('click', (e) => {
     const b = (e.target as HTMLElement).closest('button');
     if (!b) return;
@@ -186,7 +202,8 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
       togglePlay();
     } else if (e.key === 'ArrowLeft' || e.key === 'ArrowRight') {
       // step one frame (shift: ten), paused
-      const n = timelineLength(store.get().track);
+      const st = store.get();
+      const n = timelineLength(st.track, !!(st.teach.open && st.teach.data));
       if (!n) return;
       e.preventDefault();
       playhead.playing = false;
@@ -236,15 +253,18 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     const src = s.source;
     if (src?.kind === 'bvh') lastFile = src;
     if (src?.kind === 'pose') lastPose = src;
+    if (src?.kind === 'link') lastLink = src;
     const opts: [string, string][] = [];
     if (m) examplesFor(m.id).forEach((ex, i) => opts.push([`ex:${i}`, `Example: ${ex.label}`]));
     opts.push(['rest', 'Rest pose (standing still)']);
     if (lastFile) opts.push(['file', `File: ${lastFile.label}`]);
     if (lastPose) opts.push(['pose', 'Edited pose (still)']);
+    if (lastLink) opts.push(['link', 'Shared link']);
     let value = 'rest';
     if (src?.kind === 'example' && m) value = `ex:${examplesFor(m.id).findIndex((e) => e.label === src.label)}`;
     else if (src?.kind === 'bvh') value = 'file';
     else if (src?.kind === 'pose') value = 'pose';
+    else if (src?.kind === 'link') value = 'link';
     fillSelect(el.source, opts, value);
     el.source.disabled = !m || s.editor.open;
     el.file.disabled = !m;
@@ -318,6 +338,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     }
     const refOpts: [string, string][] = [];
     if (s.track?.gt) refOpts.push(['gt', 'Real continuation of the clip']);
+    if (s.shared?.view.reference && s.source?.kind === 'link') refOpts.push(['link', 'The shared link\'s reference']);
     for (let k = 0; k < (s.track?.samples?.K ?? 0); k++) refOpts.push([String(k), `Sample #${k + 1}`]);
     if (!refOpts.length) refOpts.push(['gt', '— predict first, or load a long clip —']);
     fillSelect(el.reference, refOpts, String(st.reference));
@@ -364,7 +385,32 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     el.cont.disabled = !sm || busy || s.editor.open;
     setText(el.cont, s.selected !== null ? `Continue #${s.selected + 1} +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s` : `Continue +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s`);
     el.reset.disabled = !t || (!t.samples && t.continued === 0) || busy;
-    el.share.disabled = true;
+    // share, export, teaching view
+    const canUse = !!sm && !busy && !s.editor.open;
+    el.share.disabled = !canUse;
+    el.exportJson.disabled = !canUse;
+    el.exportBvh.disabled = !canUse;
+    setText(el.exportBvh, sm && s.selected !== null ? `Export BVH #${s.selected + 1}` : 'Export BVH');
+    el.teach.disabled = !m || !t || busy || s.editor.open;
+    const sh = s.share;
+    const fresh = sh.of === (sm ?? null);
+    show(el.shareBox, fresh && !!sh.url);
+    if (fresh && sh.url) {
+      if (el.shareUrl.value !== sh.url) el.shareUrl.value = sh.url;
+      el.shareSize.dataset.bytes = String(sh.bytes);
+      setText(el.shareSize, `Link: ${sizeText(sh.bytes)}${sh.note ? ` · ${sh.note}` : ''}`);
+    } else if (el.shareUrl.value) el.shareUrl.value = '';
+    setError(el.shareEncodeError, fresh ? sh.error : null);
+    const linked = !!s.shared && src?.kind === 'link';
+    show(el.sharedBox, linked);
+    if (linked && s.shared) {
+      const v = s.shared.view;
+      setText(el.sharedText, `Opened from a link (${sizeText(s.shared.bytes)}): ${v.samples} sample${v.samples > 1 ? 's' : ''}, ${v.mode}${v.parts?.length ? ` (${v.parts.map(partLabel).join(', ')})` : ''}, ${v.steps} ${v.sampler.toUpperCase()} steps, seed ${v.seed}. ${sm?.origin === 'link' ? 'Decoded, not re-run.' : 'Re-sampled by this page.'}`);
+    }
+    el.resample.disabled = !linked || busy;
+    show(el.linkError, !!s.linkError);
+    setText(el.linkErrorText, s.linkError ?? '');
+    teach.render(s);
 
     show(el.editorBar, s.editor.open);
     setError(el.editorError, s.editorError);
@@ -383,7 +429,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     setText(el.chip, chip[s.status]);
 
     // timeline background: observed | continued | predicted
-    const n = timelineLength(t);
+    const n = timelineLength(t, !!(s.teach.open && s.teach.data));
     el.timeline.max = String(Math.max(0, n - 1));
     const segKey = t ? `${t.observed}|${t.T}|${n}` : '';
     if (el.trackBg.dataset.key !== segKey) {

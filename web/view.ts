@@ -9,7 +9,8 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import type { Manifest } from '../src/manifest';
 import { type Side, jointSide, rotateSubtree } from './skeleton';
-import { type AppState, playhead, type Track } from './state';
+import { type AppState, playhead, type TeachData, type Track } from './state';
+import { BRANCHES, teachPoses } from './teach';
 
 const PALETTE = {
   obs: { left: 0xd62839, right: 0x202026, centre: 0x7a3a42 },
@@ -348,6 +349,8 @@ export class View {
       return;
     }
     this.world.position.set(-t.root[0], -t.root[1], -t.floor);
+    const teach = s.teach.open && s.teach.data && !s.editor.open ? s.teach.data : null;
+    if (teach) return this.drawTeach(s, t, teach, f);
     const sm = t.samples;
     const K = sm?.K ?? 0;
     const layout = s.editor.open ? 'overlay' : sm ? s.layout : 'overlay';
@@ -389,6 +392,63 @@ export class View {
     }
     this.controls.enabled = !this.drag;
     this.drawLabels(s, t, cells, layout, rects);
+  }
+
+  /** The teaching view: the four branches of one traced sample side by side, at the playhead's frame of the window. */
+  private drawTeach(s: AppState, t: Track, d: TeachData, f: number): void {
+    const key = `${s.manifest!.id}|teach|${t.root.join(',')}`;
+    const refit = key !== this.fitKey;
+    if (refit) {
+      const dir = _d.subVectors(this.camera.position, this.controls.target);
+      const r = new THREE.Vector3().crossVectors(new THREE.Vector3(0, 0, 1), dir).normalize();
+      this.endAxis = isFinite(r.x) ? [r.x, r.y] : [1, 0];
+    }
+    const [rx, ry] = this.endAxis;
+    const sp = 1.2;
+    const cells = BRANCHES.map((_, i) => ({ x: rx * (i - 1.5) * sp, y: ry * (i - 1.5) * sp }));
+    this.drawn = { cells, layout: 'teach', rects: [] };
+    // the teaching panel covers the right of the viewport: draw the skeletons left of it
+    const W = this.lastSize.w, Hh = this.lastSize.h;
+    const vw = W > 720 ? W - Math.min(350, Math.round(W * 0.42)) : W;
+    const aspect = this.camera.aspect;
+    // a virtual frame wider by the panel, of which the canvas shows the left part: the scene centre sits mid-way left of the panel
+    const Fw = 2 * W - vw;
+    this.camera.aspect = Fw / Hh;
+    this.camera.setViewOffset(Fw, Hh, W - vw, 0, W, Hh);
+    if (refit) {
+      this.fitKey = key;
+      this.fit(cells, vw / Hh);
+    }
+    const main = this.main!, ghosts = this.ghosts!, editor = this.editor!;
+    main.begin();
+    ghosts.begin();
+    editor.begin();
+    const poses = teachPoses(d, s.teach.step);
+    const i = Math.max(0, Math.min(d.N - 1, f - (t.T - t.H)));
+    const S = t.J * 3, r = 0.022;
+    poses.forEach((p, b) => {
+      main.add(p, i * S, i < d.H ? this.colors.obs : this.colors.pred, r, -2, cells[b].x, cells[b].y);
+      if (d.mode === 'switch' && s.target) ghosts.add(s.target, 0, this.colors.target, r, -2, cells[b].x, cells[b].y);
+    });
+    main.end();
+    ghosts.end();
+    editor.end();
+    this.renderer.render(this.scene, this.camera);
+    this.controls.enabled = true;
+    const w = W, h = Hh;
+    cells.forEach((c, k) => {
+      const el = this.label(k);
+      el.className = 'label';
+      el.style.width = el.style.height = '';
+      el.textContent = `${k + 1} · ${BRANCHES[k].short}`;
+      _a.set(t.root[0] + c.x, t.root[1] + c.y, t.floor + 1.95).add(this.world.position).project(this.camera);
+      el.style.display = _a.z < 1 ? '' : 'none';
+      el.style.transform = `translate(${((_a.x + 1) / 2) * w}px, ${((1 - _a.y) / 2) * h}px) translate(-50%, -100%)`;
+    });
+    this.hideLabels(cells.length);
+    this.camera.clearViewOffset();
+    this.camera.aspect = aspect;
+    this.camera.updateProjectionMatrix();
   }
 
   /** Fill the batches with what one view shows; `only` limits it to one sample (grid cells). */

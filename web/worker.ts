@@ -8,7 +8,7 @@ import * as ort from 'onnxruntime-web/webgpu';
 import { ModelError, type OrtNoiseModel, type OrtRuntime, chooseBackend, createNoiseModel, verifyModelBytes } from '../src/ort';
 import type { Manifest } from '../src/manifest';
 import { type ModelContext, modelContext, predict } from '../src/predict';
-import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protocol';
+import type { LoadMessage, PredictMessage, TraceOut, WorkerIn, WorkerOut } from './protocol';
 
 declare const self: DedicatedWorkerGlobalScope;
 
@@ -198,6 +198,13 @@ async function load(msg: LoadMessage): Promise<void> {
   post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, warmupMs, loadMs: performance.now() - t0 });
 }
 
+/** Which steps (0-based, sampling order) a trace keeps: all when they fit, else evenly spread with the first and last. */
+function traceSteps(steps: number, max: number): Set<number> {
+  const n = Math.max(2, Math.floor(max));
+  if (steps <= n) return new Set(Array.from({ length: steps }, (_, i) => i));
+  return new Set(Array.from({ length: n }, (_, i) => Math.round((i * (steps - 1)) / (n - 1))));
+}
+
 async function run(msg: PredictMessage): Promise<void> {
   if (!model || !ctx) {
     post({ status: 'error', during: 'predict', id: msg.id, message: 'the model is not loaded yet' });
@@ -208,6 +215,18 @@ async function run(msg: PredictMessage): Promise<void> {
   const job = { id: msg.id, ctrl };
   running = job;
   const t0 = performance.now();
+  const { N, L, C } = ctx;
+  const B = msg.samples;
+  const keep = msg.trace ? traceSteps(msg.steps, msg.trace.maxSteps) : null;
+  const S = keep?.size ?? 0;
+  const rec = keep
+    ? {
+        n: 0,
+        index: new Int32Array(S), t: new Int32Array(S), tPrev: new Int32Array(S),
+        x: new Float32Array(S * B * L * C), x0: new Float32Array(S * B * L * C),
+        known: new Float32Array(S * B * N * C), unknown: new Float32Array(S * B * N * C),
+      }
+    : null;
   try {
     const res = await predict(model, ctx, {
       windows: [msg.window],
@@ -218,13 +237,35 @@ async function run(msg: PredictMessage): Promise<void> {
       sampler: msg.sampler,
       seed: msg.seed,
       signal: ctrl.signal,
-      onStep: async ({ step, steps }) => {
+      trace: !!rec,
+      onStep: async ({ step, steps, t, tPrev, x, x0, known, unknown }) => {
+        if (rec && keep!.has(step) && rec.n < S) {
+          const i = rec.n++;
+          rec.index[i] = step;
+          rec.t[i] = t;
+          rec.tPrev[i] = tPrev;
+          rec.x.set(x, i * B * L * C);
+          rec.x0.set(x0, i * B * L * C);
+          if (known) rec.known.set(known, i * B * N * C);
+          if (unknown) rec.unknown.set(unknown, i * B * N * C);
+        }
         post({ status: 'progress', id: msg.id, step: step + 1, steps });
         await yieldToEvents();
       },
     });
-    const motion = res.motion;
-    post({ status: 'done', id: msg.id, motion, samples: msg.samples, ms: performance.now() - t0, condUsed: res.condUsed }, [motion.buffer]);
+    const { motion, spectra } = res;
+    const transfer: Transferable[] = [motion.buffer, spectra.buffer];
+    let trace: TraceOut | undefined;
+    if (rec) {
+      const p = res.problems[0];
+      const u8 = (m: ArrayLike<number> | undefined) => (m ? Uint8Array.from(m, (v) => (v ? 1 : 0)) : undefined);
+      trace = {
+        steps: msg.steps, index: rec.index, t: rec.t, tPrev: rec.tPrev, x: rec.x, x0: rec.x0, known: rec.known, unknown: rec.unknown,
+        mask: u8(p.maskTime) ?? new Uint8Array(N * C), lateMask: u8(p.lateMaskTime), lateT: ctx.manifest.late_t,
+      };
+      for (const a of [trace.index, trace.t, trace.tPrev, trace.x, trace.x0, trace.known, trace.unknown, trace.mask, trace.lateMask]) if (a) transfer.push(a.buffer);
+    }
+    post({ status: 'done', id: msg.id, motion, spectra, samples: msg.samples, ms: performance.now() - t0, condUsed: res.condUsed, trace }, transfer);
   } catch (e) {
     if (ctrl.signal.aborted) post({ status: 'cancelled', id: msg.id });
     else post({ status: 'error', during: 'predict', id: msg.id, message: errorText(e) });
