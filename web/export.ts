@@ -5,33 +5,23 @@
  */
 import { createMotion, writeBvh } from '../src/bvh';
 import type { Manifest } from '../src/manifest';
-import { nested } from '../src/motion-json';
+import { predictionJson as buildPredictionJson } from '../src/prediction-json';
 import type { AppState } from './state';
 
-/**
- * The CLI's output format (src/cli/main.ts): {model, fps, t_his, t_pred,
- * joints, parents, mode, sampler, steps, seed, samples_per_window, windows:
- * [{start, observed, samples, conditioned, ground_truth?}]}, world positions in
- * metres, z up, samples with their root held at the last observed root.
- * The field layout mirrors the CLI's (see the report: a shared builder in src/
- * would remove the duplication).
- */
+/** The samples on screen in the CLI's output format (src/prediction-json.ts), one window. */
 export function predictionJson(s: AppState): Record<string, unknown> | string {
   const m = s.manifest, t = s.track, sm = t?.samples;
   if (!m || !t || !sm) return 'Predict first: the export holds the samples on screen.';
-  const J = t.J, H = t.H, N = t.N, S = J * 3, F = m.t_pred;
+  const H = t.H, N = t.N, S = t.J * 3;
   const src = s.source;
   // the window's first frame in the source (continued tracks count the continued frames too)
   const start = (src?.start ?? 0) + (t.T - t.H);
-  const samples = Array.from({ length: sm.K }, (_, k) => nested(sm.world, N, J, k * N * S));
-  const w: Record<string, unknown> = { start, observed: nested(t.history, H, J, (t.T - H) * S), samples, conditioned: sm.conditioned };
   // the real continuation, as the CLI writes it: the source's frames (its root moving)
-  if (src && t.continued === 0 && src.kind !== 'link' && src.start + N <= src.frames) w.ground_truth = nested(src.data, F, J, (src.start + H) * S);
-  return {
-    model: m.id, fps: m.fps, t_his: H, t_pred: F, joints: m.joints, parents: m.parents,
-    mode: sm.mode, sampler: sm.sampler, steps: sm.steps, seed: sm.seed, samples_per_window: sm.K,
-    windows: [w],
-  };
+  const gt = src && t.continued === 0 && src.kind !== 'link' && src.start + N <= src.frames;
+  return buildPredictionJson(m, { mode: sm.mode, sampler: sm.sampler, steps: sm.steps, seed: sm.seed, samplesPerWindow: sm.K }, [{
+    start, observed: t.history, observedOffset: (t.T - H) * S, samples: sm.world, conditioned: sm.conditioned,
+    ...(gt ? { groundTruth: src.data, groundTruthOffset: (src.start + H) * S } : {}),
+  }]);
 }
 
 /** Sample k as BVH text: the model's skeleton, rotations solved from the positions, the model's fps. */

@@ -14,7 +14,8 @@ import { createNoiseModel, type OrtRuntime } from '../ort';
 import { fromModelSpace, rootAt, toModelSpace } from '../pose';
 import { modelContext, predict, type WindowSpec } from '../predict';
 import { MODES, type Mode } from '../completion';
-import { nested, parseMotionJson, resampleClip, type PositionsClip } from '../motion-json';
+import { parseMotionJson, resampleClip, type PositionsClip } from '../motion-json';
+import { predictionJson } from '../prediction-json';
 import { SAMPLERS, type SamplerKind } from '../sampler';
 import { importBvhClip, exportBvh } from './bvh-io';
 
@@ -138,25 +139,24 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, seed });
   await model.release();
 
-  const out = {
-    model: manifest.id, fps: manifest.fps, t_his: H, t_pred: manifest.t_pred, joints: manifest.joints, parents: manifest.parents,
-    mode, sampler, steps, seed, samples_per_window: K,
-    windows: starts.map((s, wi) => {
-      const root = rootAt(clip.data, s + H - 1, J);
-      const samples = Array.from({ length: K }, (_, k) => nested(fromModelSpace(res.motion, N, J, root, (wi * K + k) * N * ctx.C), N, J));
-      const w: Record<string, unknown> = { start: s, observed: nested(clip.data, H, J, s * J * 3), samples, conditioned: res.condUsed[wi] === 1 };
-      if (s + N <= clip.frames) w.ground_truth = nested(clip.data, manifest.t_pred, J, (s + H) * J * 3);
-      return w;
-    }),
-  };
+  const S = J * 3;
+  const out = predictionJson(manifest, { mode, sampler, steps, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
+    const root = rootAt(clip.data, s0 + H - 1, J);
+    const world = new Float32Array(K * N * S);
+    for (let k = 0; k < K; k++) world.set(fromModelSpace(res.motion, N, J, root, (wi * K + k) * N * ctx.C), k * N * S);
+    return {
+      start: s0, observed: clip.data, observedOffset: s0 * S, samples: world, conditioned: res.condUsed[wi] === 1,
+      ...(s0 + N <= clip.frames ? { groundTruth: clip.data, groundTruthOffset: (s0 + H) * S } : {}),
+    };
+  }));
   if (outExt === '.json') {
     writeFileSync(a.out, JSON.stringify(out));
     log(`wrote ${a.out}: ${starts.length} window(s) x ${K} samples, ${steps} ${sampler} steps`);
   } else {
     const files: string[] = [];
     const stem = a.out.slice(0, -4);
-    out.windows.forEach((w, wi) => {
-      (w.samples as number[][][][]).forEach((smp, k) => {
+    (out.windows as { samples: number[][][][] }[]).forEach((w, wi) => {
+      w.samples.forEach((smp, k) => {
         const f = `${stem}${wi ? `.w${wi}` : ''}${k ? `.${k}` : ''}.bvh`;
         writeFileSync(f, exportBvh(smp, manifest));
         files.push(f);

@@ -90,7 +90,7 @@ describe('cli predict', () => {
     await expect(run(['predict', ...a, '--out', join(dir, 'x.json'), '--model', MODEL], quiet)).rejects.toThrow(re);
   });
   it('exits with code 1 and one line on errors', () => {
-    const r = spawnSync(join('node_modules', '.bin', 'tsx'), ['src/cli/main.ts', 'predict', '--input', '/nope.bvh', '--out', join(dir, 'x.json')], { encoding: 'utf8' });
+    const r = spawnSync(join('node_modules', '.bin', 'tsx'), ['src/cli/main.ts', 'predict', '--input', '/nope.bvh', '--out', join(dir, 'x.json'), '--model', MODEL], { encoding: 'utf8' });
     expect(r.status).toBe(1);
     expect(r.stderr.trim().split('\n')).toEqual(['error: input not found: /nope.bvh']);
   });

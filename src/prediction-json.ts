@@ -1,0 +1,48 @@
+/**
+ * The prediction JSON that the CLI writes and the app exports:
+ * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, seed,
+ *  samples_per_window, windows: [{start, observed, samples, conditioned, ground_truth?}]},
+ * world positions in metres, z up, samples with their root held at the last observed root.
+ */
+import type { Manifest } from './manifest';
+import { nested } from './motion-json';
+
+export interface PredictionWindow {
+  start: number;
+  /** [H][J][3] world positions, flat, at `observedOffset`. */
+  observed: ArrayLike<number>;
+  observedOffset?: number;
+  /** [K][N][J][3] world positions, flat, at `samplesOffset`. */
+  samples: ArrayLike<number>;
+  samplesOffset?: number;
+  conditioned: boolean;
+  /** [t_pred][J][3] world positions, flat, at `groundTruthOffset`, when the source continues. */
+  groundTruth?: ArrayLike<number>;
+  groundTruthOffset?: number;
+}
+
+export interface PredictionMeta {
+  mode: string;
+  sampler: string;
+  steps: number;
+  seed: number;
+  samplesPerWindow: number;
+}
+
+export function predictionJson(m: Manifest, meta: PredictionMeta, windows: PredictionWindow[]): Record<string, unknown> {
+  const J = m.joints.length, H = m.t_his, N = m.t_his + m.t_pred, K = meta.samplesPerWindow;
+  return {
+    model: m.id, fps: m.fps, t_his: H, t_pred: m.t_pred, joints: m.joints, parents: m.parents,
+    mode: meta.mode, sampler: meta.sampler, steps: meta.steps, seed: meta.seed, samples_per_window: K,
+    windows: windows.map((w) => {
+      const out: Record<string, unknown> = {
+        start: w.start,
+        observed: nested(w.observed, H, J, w.observedOffset ?? 0),
+        samples: Array.from({ length: K }, (_, k) => nested(w.samples, N, J, (w.samplesOffset ?? 0) + k * N * J * 3)),
+        conditioned: w.conditioned,
+      };
+      if (w.groundTruth) out.ground_truth = nested(w.groundTruth, m.t_pred, J, w.groundTruthOffset ?? 0);
+      return out;
+    }),
+  };
+}
