@@ -72,6 +72,11 @@ class Preset:
     noise_steps: int = 1000
     mod_test: float = 1.0                # P(conditioning used) per sampling call
     default_steps: int = 100             # default sampling steps of the shipped model
+    # switch: the target mask is dropped once t <= late_t (the reference: 200, i.e. the
+    # last 20 of 100 DDIM steps). The web presets hold it to the end (late_t = 0):
+    # with the compact nets the released steps drift off the drawn target (measured in
+    # the app with h36m-web: 5.3 cm per joint released vs 0.5 cm held, 20 steps, K=10).
+    late_t: int = 200
     notes: str = ""
 
 
@@ -97,9 +102,9 @@ _register(Preset(
 # schedule and sampler are the reference's.
 _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=30_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
-                      milestones=(18, 23, 27, 29), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0,
+    train=TrainConfig(iterations=23_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
+                      milestones=(16, 19, 21, 22), gamma=0.5, mod_train=0.8, bf16=True),
+    mod_test=1.0, default_steps=20, late_t=0,
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
@@ -110,7 +115,7 @@ _register(Preset(
     # mod_train = 1.0 the net never learns the unconditioned case, and those
     # samples are far off (measured: ADE 0.70 vs 0.23 conditioned, K=50, every
     # 5th window at 13.7k iterations). The web model always conditions.
-    mod_test=1.0,
+    mod_test=1.0, default_steps=10, late_t=0,
     notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),

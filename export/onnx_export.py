@@ -95,7 +95,7 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
         "groups": GROUPS[cfg.name],
         "bone_lengths": BONE_LENGTHS[cfg.name],
         "switch_frames": cfg.t_pred // 2,
-        "late_t": 200,           # switch: target mask dropped once t <= 200 (last 20 of 100 steps)
+        "late_t": preset.late_t,   # switch: target mask dropped once t <= late_t (reference: 200)
         "default_steps": preset.default_steps,
         "default_sampler": "ddim",
         "params": params,

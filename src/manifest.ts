@@ -52,6 +52,9 @@ export interface Manifest extends Skeleton {
   training?: Record<string, unknown>;
   metrics?: MetricRow[];
   variants?: { id: string; onnx: string; sha256: string; bytes: number; dtype: string }[];
+  /** Set on a variant (export/quantize.py): the id of the fp32 model it was made from. */
+  variant_of?: string;
+  dtype?: string;
 }
 
 export const MANIFEST_FORMAT = 1;

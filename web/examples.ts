@@ -2,6 +2,7 @@
 import examples from 'virtual:examples';
 import type { ExampleRef } from './sources';
 
-export function examplesFor(modelId: string): ExampleRef[] {
-  return examples[modelId] ?? [];
+/** A variant (fp16, int8) shares the examples of the model it was made from. */
+export function examplesFor(modelId: string, variantOf?: string): ExampleRef[] {
+  return examples[modelId] ?? (variantOf ? examples[variantOf] : undefined) ?? [];
 }

@@ -131,7 +131,7 @@ async function loadModel(id: string, opts: { keepSource?: boolean; skipSource?: 
 async function useDefaultSource(): Promise<void> {
   const m = store.get().manifest;
   if (!m) return;
-  const ex = examplesFor(m.id);
+  const ex = examplesFor(m.id, m.variant_of);
   if (ex.length) await useExample(ex[0]);
   else useSource(restSource(m));
 }

@@ -81,7 +81,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     if (!m) return;
     if (v === 'rest') actions.useRest();
     else if (v.startsWith('ex:')) {
-      const ref = examplesFor(m.id)[Number(v.slice(3))];
+      const ref = examplesFor(m.id, m.variant_of)[Number(v.slice(3))];
       if (ref) actions.useExample(ref);
     } else if (v === 'file' && lastFile) actions.usePrevious(lastFile);
     else if (v === 'pose' && lastPose) actions.usePrevious(lastPose);
@@ -255,13 +255,13 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     if (src?.kind === 'pose') lastPose = src;
     if (src?.kind === 'link') lastLink = src;
     const opts: [string, string][] = [];
-    if (m) examplesFor(m.id).forEach((ex, i) => opts.push([`ex:${i}`, `Example: ${ex.label}`]));
+    if (m) examplesFor(m.id, m.variant_of).forEach((ex, i) => opts.push([`ex:${i}`, `Example: ${ex.label}`]));
     opts.push(['rest', 'Rest pose (standing still)']);
     if (lastFile) opts.push(['file', `File: ${lastFile.label}`]);
     if (lastPose) opts.push(['pose', 'Edited pose (still)']);
     if (lastLink) opts.push(['link', 'Shared link']);
     let value = 'rest';
-    if (src?.kind === 'example' && m) value = `ex:${examplesFor(m.id).findIndex((e) => e.label === src.label)}`;
+    if (src?.kind === 'example' && m) value = `ex:${examplesFor(m.id, m.variant_of).findIndex((e) => e.label === src.label)}`;
     else if (src?.kind === 'bvh') value = 'file';
     else if (src?.kind === 'pose') value = 'pose';
     else if (src?.kind === 'link') value = 'link';

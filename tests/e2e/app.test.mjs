@@ -261,7 +261,11 @@ test('a model that fails to load (sha mismatch, bad manifest) shows why and keep
   assert.equal(await waitStatus(page, ['done', 'error'], 120_000), 'done');
   await page.unrouteAll();
   // a first load that fails: status error, message by the model picker
-  await page.route('**/models/h36m-web.json', (route) => route.fulfill({ contentType: 'application/json', body: JSON.stringify({ ...good, sha256: 'f'.repeat(64) }) }));
+  // the default model of the real index (the routes above are gone)
+  const index = await (await fetch(new URL('models/index.json', page.url()))).json();
+  const def = index.models.find((m) => m.default) ?? index.models[0];
+  const defGood = await (await fetch(new URL(`models/${def.manifest}`, page.url()))).json();
+  await page.route(`**/models/${def.manifest}`, (route) => route.fulfill({ contentType: 'application/json', body: JSON.stringify({ ...defGood, sha256: 'f'.repeat(64) }) }));
   await page.reload();
   assert.equal(await waitStatus(page, ['ready', 'error']), 'error');
   const msg = await page.locator(byTest('model-error')).textContent();

@@ -23,7 +23,9 @@ const SHOTS = join(tmpdir(), 'humanmac-e2e');
 mkdirSync(SHOTS, { recursive: true });
 const codec = await tsImport(join(ROOT, 'src/share/codec.ts'), import.meta.url);
 const bytesLib = await tsImport(join(ROOT, 'src/share/bytes.ts'), import.meta.url);
-const MANIFEST = JSON.parse(readFileSync(join(ROOT, 'public/models/h36m-web.json'), 'utf8'));
+const INDEX = JSON.parse(readFileSync(join(ROOT, 'public/models/index.json'), 'utf8'));
+const DEFAULT = INDEX.models.find((m) => m.default) ?? INDEX.models[0];
+const MANIFEST = JSON.parse(readFileSync(join(ROOT, 'public/models', DEFAULT.manifest), 'utf8'));
 
 const STEPS = 20;
 let app, page; // the browser that makes the links
@@ -329,7 +331,7 @@ test('teaching view: predict mode, slider over the steps, the branches and spect
   assert.equal(await page.locator(byTest('teach-panel')).isHidden(), true);
 });
 
-test('teaching view: switch (target frames, released late) and control (parts over the window)', async () => {
+test('teaching view: switch (target frames, released once t <= late_t) and control (parts over the window)', async () => {
   const m = await page.evaluate(() => window.__humanmac.model);
   // switch: draw a target from the rest pose
   await setField(page, 'mode', 'switch');
@@ -348,8 +350,11 @@ test('teaching view: switch (target frames, released late) and control (parts ov
   console.log(`  teach (switch, last ${M} frames hold the target): target frames known early: ${knownEnd}; at the last step (t=${info.t}) released: ${late.slice(m.H).every((n) => n === 0)}`);
   assert.ok(knownEnd, 'switch: the target frames are known');
   assert.ok(early.slice(m.H, m.N - M).every((n) => n === 0), 'switch: the frames between are free');
-  assert.equal(info.late, true);
-  assert.ok(late.slice(m.H).every((n) => n === 0), 'switch: the target is released once t <= late_t');
+  // the reference releases the target once t <= late_t (200); the web models hold it (late_t = 0)
+  const releases = MANIFEST.late_t > 0;
+  assert.equal(info.late, releases);
+  if (releases) assert.ok(late.slice(m.H).every((n) => n === 0), 'switch: the target is released once t <= late_t');
+  else assert.ok(late.slice(m.N - M).every((n) => n === m.J - 1), 'switch: the target is held to the last step (late_t = 0)');
   await page.screenshot({ path: join(SHOTS, 'teach-switch.png') });
   await page.click(byTest('teach-close'));
 
