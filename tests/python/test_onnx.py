@@ -256,12 +256,20 @@ def test_shipped_model_matches_manifest(manifest):
     sess = _session(onnx_path)
     L, C = man["n_pre"], man["channels"]
     _check_contract(sess, L, C)
-    net = torch_from_onnx(onnx_path, types.SimpleNamespace(model=ModelConfig(**man["model"]), dataset=cfg))
+    # a variant (fp16 / int8, export/quantize.py) is compared with the fp32 net it was made from
+    base = manifest.parent / (man["variant_of"] + ".onnx") if man.get("variant_of") else onnx_path
+    net = torch_from_onnx(base, types.SimpleNamespace(model=ModelConfig(**man["model"]), dataset=cfg))
     assert count_parameters(net) == man["params"]
     f = _feeds(3, L, C, seed=0)
     got = sess.run(None, f)[0]
     assert got.shape == (3, L, C) and np.isfinite(got).all()
-    assert np.abs(got - _torch(net, f)).max() <= 1e-4
+    ref = _torch(net, f)
+    if man.get("dtype") == "fp16":
+        assert np.abs(got - ref).max() <= 1e-2 * np.abs(ref).max()
+    elif man.get("dtype") == "int8":
+        assert np.corrcoef(got.ravel(), ref.ravel())[0, 1] > 0.99
+    else:
+        assert np.abs(got - ref).max() <= 1e-4
 
 
 def test_shipped_model_index():
