@@ -20,6 +20,16 @@ def load(ckpt_dir: Path) -> tuple[dict, list[dict], list[dict]]:
     return cfg, [loss[k] for k in sorted(loss)], [curve[k] for k in sorted(curve)]
 
 
+def _train_config(preset_name: str, cfg: dict) -> dict:
+    import dataclasses
+
+    from .config import get_preset
+    try:
+        return dataclasses.asdict(get_preset(preset_name).train)
+    except ValueError:
+        return cfg["preset"]["train"]
+
+
 def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
     cfg, loss, curve = load(ckpt_dir)
     last = loss[-1]
@@ -30,7 +40,9 @@ def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
         "wall_clock_hours": round(last["wall_h"], 3),
         "hardware": f"{cfg.get('host') or platform.machine()}, 2 CPU cores (shared with development work), no GPU",
         "threads": cfg.get("threads"),
-        "config": cfg["preset"]["train"],
+        # the preset as it stands (a run resumed with a changed schedule records the final one;
+        # config.json keeps the first start's)
+        "config": _train_config(preset_name, cfg),
         "model": cfg["preset"]["model"],
         "params": cfg.get("params"),
         "final_loss": round(sum(r["loss"] for r in loss[-10:]) / min(10, len(loss)), 5),
