@@ -107,6 +107,13 @@ _register(Preset(
     mod_test=1.0, default_steps=20, late_t=0,
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
+    name="h36m-web-long", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=120_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
+                      milestones=(60, 80, 95, 105, 115), gamma=0.5, mod_train=0.8, bf16=True),
+    mod_test=1.0, default_steps=20, late_t=0,
+    notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
+          "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
+_register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(10, 14, 17, 19), gamma=0.5, mod_train=1.0, bf16=True,
