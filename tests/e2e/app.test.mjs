@@ -4,15 +4,11 @@
  * bad files and bad models. One browser profile for the file, in order.
  */
 import assert from 'node:assert/strict';
-import { mkdirSync } from 'node:fs';
-import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { after, before, test } from 'node:test';
 import { MALFORMED_BVH, syntheticBvh, unmappableBvh } from './bvh-fixture.mjs';
-import { appUrl, byTest, launch, pngStats, setField, waitStatus } from './lib.mjs';
+import { SHOTS, appUrl, byTest, launch, pngStats, setField, waitStatus } from './lib.mjs';
 
-const SHOTS = join(tmpdir(), 'humanmac-e2e');
-mkdirSync(SHOTS, { recursive: true });
 let app;
 let page;
 

@@ -9,7 +9,7 @@ import { existsSync, readFileSync, readdirSync } from 'node:fs';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { after, before, test } from 'node:test';
-import { appUrl, byTest, launch, setField, waitStatus } from './lib.mjs';
+import { byTest, openReadyApp, waitStatus } from './lib.mjs';
 
 const ROOT = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
 const DIR = process.env.HUMANMAC_DATA ? join(process.env.HUMANMAC_DATA, 'cmu-bvh') : resolve(ROOT, '..', 'shared', 'data', 'cmu-bvh');
@@ -21,10 +21,8 @@ let app;
 let page;
 before(async () => {
   if (skip) return;
-  app = await launch();
+  app = await openReadyApp();
   page = app.page;
-  await page.goto(appUrl());
-  assert.equal(await waitStatus(page, ['ready', 'error']), 'ready');
 });
 after(async () => {
   await app?.close();

@@ -3,7 +3,7 @@
  * playwright-core (no browser downloads), open the app served by run.mjs
  * (HUMANMAC_E2E_URL), collect console errors and page errors.
  */
-import { mkdtempSync, rmSync } from 'node:fs';
+import { mkdirSync, mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { chromium } from 'playwright-core';
@@ -91,4 +91,20 @@ export async function pngStats(page, png) {
     const mean = sum / n;
     return { width: img.width, height: img.height, mean, variance: sum2 / n - mean * mean, colours: colours.size };
   }, b64);
+}
+
+/** Where the tests save screenshots (outside the repo). */
+export const SHOTS = join(tmpdir(), 'humanmac-e2e');
+mkdirSync(SHOTS, { recursive: true });
+
+/** Launch Chromium, open the app and wait until the default model is ready. */
+export async function openReadyApp(opts) {
+  const app = await launch(opts);
+  await app.page.goto(appUrl());
+  const status = await waitStatus(app.page, ['ready', 'error']);
+  if (status !== 'ready') {
+    await app.close();
+    throw new Error(`the app did not become ready (status ${status})`);
+  }
+  return app;
 }

@@ -5,22 +5,16 @@
  * timeline grow, seamlessly?), and the pose editor's invariants.
  */
 import assert from 'node:assert/strict';
-import { mkdirSync } from 'node:fs';
-import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { after, before, test } from 'node:test';
-import { appUrl, byTest, launch, setField, waitStatus } from './lib.mjs';
+import { SHOTS, byTest, openReadyApp, setField, waitStatus } from './lib.mjs';
 
-const SHOTS = join(tmpdir(), 'humanmac-e2e');
-mkdirSync(SHOTS, { recursive: true });
 let app;
 let page;
 
 before(async () => {
-  app = await launch();
+  app = await openReadyApp();
   page = app.page;
-  await page.goto(appUrl());
-  assert.equal(await waitStatus(page, ['ready', 'error']), 'ready');
 });
 after(async () => {
   await app?.close();

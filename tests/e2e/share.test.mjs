@@ -10,17 +10,14 @@
  * links the app cannot make (another model, another build, a newer format).
  */
 import assert from 'node:assert/strict';
-import { mkdirSync, readFileSync } from 'node:fs';
-import { tmpdir } from 'node:os';
+import { readFileSync } from 'node:fs';
 import { dirname, join, resolve } from 'node:path';
 import { after, before, test } from 'node:test';
 import { fileURLToPath } from 'node:url';
 import { tsImport } from 'tsx/esm/api';
-import { appUrl, byTest, launch, setField, waitStatus } from './lib.mjs';
+import { SHOTS, byTest, launch, openReadyApp, setField, waitStatus } from './lib.mjs';
 
 const ROOT = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
-const SHOTS = join(tmpdir(), 'humanmac-e2e');
-mkdirSync(SHOTS, { recursive: true });
 const codec = await tsImport(join(ROOT, 'src/share/codec.ts'), import.meta.url);
 const bytesLib = await tsImport(join(ROOT, 'src/share/bytes.ts'), import.meta.url);
 const INDEX = JSON.parse(readFileSync(join(ROOT, 'public/models/index.json'), 'utf8'));
@@ -33,10 +30,8 @@ let fresh; // a second browser profile that opens them
 const made = {}; // what the first browser showed when it made the K=10 link
 
 before(async () => {
-  app = await launch();
+  app = await openReadyApp();
   page = app.page;
-  await page.goto(appUrl());
-  assert.equal(await waitStatus(page, ['ready', 'error']), 'ready');
 });
 after(async () => {
   await app?.close();
