@@ -61,6 +61,8 @@ class TrainConfig:
     eval_samples: int = 10
     eval_steps: int = 20
     ckpt_every: int = 500
+    restart: int = 0                     # a continued run: warm-up and milestones count from here
+    init_from: str = ""                  # a continued run: the preset whose final checkpoint it starts from
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,15 @@ _register(Preset(
     mod_test=1.0, default_steps=20, late_t=0,
     notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
+_register(Preset(
+    name="h36m-web-2", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=63_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(18, 27, 33, 37), gamma=0.5, mod_train=0.8, bf16=True,
+                      restart=23_000, init_from="h36m-web", eval_every=5000),
+    mod_test=1.0, default_steps=20, late_t=0,
+    notes="h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
+          "for 40k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
+          "halved at +18k, +27k, +33k and +37k), because its learning curve was still falling."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -26,14 +26,17 @@ def cosine_alpha_bar(T: int = 1000, s: float = 0.008) -> np.ndarray:
     return np.cumprod(1 - beta)
 
 
-GRIDS = ("uniform", "quadratic")
+GRIDS = ("uniform", "quadratic", "linear")
 
 
 def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
               alpha_bar: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
     """(timesteps, previous timesteps), increasing; a step goes t[i] -> prev[i].
 
-    uniform: the reference's DDIM grid (steps must divide T). quadratic: t grows
+    uniform: the reference's DDIM grid (steps must divide T; it starts at
+    t = T - T/S + 1, e.g. 901 for 10 steps, and spends its last step on 1 -> 0).
+    linear: evenly spaced from 0 to the top step 991 ("trailing" spacing: a
+    10-step grid runs 991 -> 892 -> ... -> 99 -> 0). quadratic: t grows
     as (k/S)^2 from 0 to the reference's top step 991 (denser at low noise; t=999,
     where alpha_bar = 2.4e-9, would amplify float32 errors 20000-fold in x0). (A grid uniform in log-SNR
     was tried and dropped: the clipped cosine schedule's alpha_bar[999] is so
@@ -46,6 +49,8 @@ def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
     k = np.arange(steps + 1) / steps
     if kind == "quadratic":
         p = k ** 2 * top
+    elif kind == "linear":
+        p = k * top
     else:
         raise ValueError(f"unknown time grid {kind!r}; valid: {', '.join(GRIDS)}")
     pts = np.round(p).astype(np.int64)

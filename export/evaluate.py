@@ -22,6 +22,7 @@ import torch
 
 from .config import DATASETS, get_preset
 from .data import DataError, load_protocol
+from .diffusion import GRIDS
 from .metrics import summarize, window_metrics
 from .predict import predict_windows
 
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
     ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default=None, help="default: the manifest's")
-    ap.add_argument("--grid", choices=["uniform", "quadratic"], default="uniform", help="time grid")
+    ap.add_argument("--grid", choices=list(GRIDS), default="uniform", help="time grid")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
     ap.add_argument("--seed", type=int, default=0)

@@ -26,7 +26,7 @@ import torch
 
 from .config import get_preset
 from .data import GROUPS
-from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar, dct_matrix,
+from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar, dct_matrix, time_grid,
                         ddim_timesteps, idct_matrix, pad_observation, sample_ddim)
 from .samplers import sample_dpmpp_2m
 from .model import TransLinear, randomize_
@@ -136,7 +136,10 @@ def main() -> int:
     ab = cosine_alpha_bar(1000)
     grids = {str(s): {"timesteps": ddim_timesteps(s)[0].tolist(), "prev": ddim_timesteps(s)[1].tolist()}
              for s in (100, 50, 20, 10, 5)}
-    (OUT / "schedule.json").write_text(json.dumps({"alpha_bar": ab.tolist(), "grids": grids}))
+    # the non-uniform grids by kind and step count (the TS timeGrid must build the same ones)
+    other = {kind: {str(s): dict(zip(("timesteps", "prev"), (a.tolist() for a in time_grid(s, 1000, kind))))
+                    for s in (5, 8, 10, 12, 15, 20, 100)} for kind in ("linear", "quadratic")}
+    (OUT / "schedule.json").write_text(json.dumps({"alpha_bar": ab.tolist(), "grids": grids, "other_grids": other}))
     net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels), seed=7, std=0.04)
     onnx_path = OUT / "tiny.onnx"
     export_onnx(net, preset, onnx_path)
@@ -151,6 +154,9 @@ def main() -> int:
             run_trace(ort_net, preset, sampler, mode, steps=10, K=3, seed=11)
     run_trace(ort_net, preset, "dpmpp", "switch", steps=8, K=3, seed=12, grid="quadratic")
     run_trace(ort_net, preset, "ddim", "control", steps=8, K=3, seed=13, grid="quadratic")
+    run_trace(ort_net, preset, "ddim", "predict", steps=12, K=3, seed=14, grid="linear")
+    run_trace(ort_net, preset, "ddim", "switch", steps=12, K=3, seed=15, grid="linear")
+    run_trace(ort_net, preset, "dpmpp", "control", steps=12, K=3, seed=16, grid="linear")
     print(f"wrote fixtures to {OUT}")
     return 0
 

@@ -32,8 +32,9 @@ from .model import TransLinear, count_parameters
 
 def lr_at(it: int, preset: Preset) -> float:
     tc = preset.train
+    it = it - tc.restart
     lr = tc.lr * (tc.gamma ** sum(it >= m * tc.iters_per_epoch for m in tc.milestones))
-    if tc.warmup and it < tc.warmup:
+    if tc.warmup and 0 <= it < tc.warmup:
         lr *= (it + 1) / tc.warmup
     return lr
 
@@ -75,6 +76,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--bf16", choices=["on", "off", "preset"], default="preset")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init-from", default=None,
+                    help="a continued preset (train.init_from): the parent run's checkpoint folder")
     args = ap.parse_args(argv)
 
     try:
@@ -91,6 +94,10 @@ def main(argv=None) -> int:
         torch.set_num_threads(args.threads)
     tc, cfg = preset.train, preset.dataset
     ck = Path(args.ckpt_dir)
+    if tc.init_from and not (ck / "last.pt").exists() and not args.init_from:
+        print(f"error: {preset.name} continues {tc.init_from}: give its checkpoint folder with --init-from",
+              file=sys.stderr)
+        return 2
     ck.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
 
@@ -101,6 +108,27 @@ def main(argv=None) -> int:
     opt = torch.optim.Adam(model.parameters(), lr=tc.lr)
     it, wall = 0, 0.0
     state_path = ck / "last.pt"
+    if tc.init_from and not state_path.exists():
+        parent = Path(args.init_from)
+        st = torch.load(parent / "last.pt", weights_only=False)
+        if st.get("preset") != tc.init_from or st["it"] != tc.restart:
+            print(f"error: {parent / 'last.pt'} is {st.get('preset')} at iteration {st['it']}; "
+                  f"{preset.name} needs {tc.init_from} at iteration {tc.restart}", file=sys.stderr)
+            return 2
+        # the parent's log (up to the checkpoint) so the record has the whole learning curve
+        rows = [l for l in (parent / "log.jsonl").read_text().splitlines()
+                if l.strip() and json.loads(l)["it"] <= tc.restart]
+        (ck / "log.jsonl").write_text("".join(r + "\n" for r in rows))
+        parent_cfg = json.loads((parent / "config.json").read_text())
+        (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": count_parameters(model),
+                                                    "host": platform.processor() or platform.machine(),
+                                                    "threads": torch.get_num_threads(),
+                                                    "init_from": {"dir": str(parent), "it": st["it"],
+                                                                  "wall_h": round(st["wall"] / 3600, 4),
+                                                                  "preset": parent_cfg["preset"]}}, indent=1))
+        st["preset"] = preset.name
+        torch.save(st, state_path)
+        print(f"continuing {tc.init_from} from {parent / 'last.pt'} at iteration {st['it']}", flush=True)
     if state_path.exists():
         st = torch.load(state_path, weights_only=False)
         model.load_state_dict(st["model"]); ema.load_state_dict(st["ema"]); opt.load_state_dict(st["opt"])

@@ -33,21 +33,23 @@ export function ddimTimesteps(steps: number, T = 1000): TimeGrid {
   return { t, prev: [0, ...t.slice(0, -1)] };
 }
 
-export type GridKind = 'uniform' | 'quadratic';
-export const GRIDS: GridKind[] = ['uniform', 'quadratic'];
+export type GridKind = 'uniform' | 'quadratic' | 'linear';
+export const GRIDS: GridKind[] = ['uniform', 'quadratic', 'linear'];
 
 /**
- * uniform: the reference's DDIM grid (steps must divide T). quadratic: points
+ * uniform: the reference's DDIM grid (steps must divide T). linear: evenly spaced
+ * from 0 to 991 (trailing: 10 steps run 991 -> 892 -> ... -> 99 -> 0). quadratic: points
  * (k/S)^2 * 991 (the reference's top step), rounded and made strictly increasing (denser at low noise).
  * Port of export/diffusion.py `time_grid`.
  */
 export function timeGrid(steps: number, T = 1000, kind: GridKind = 'uniform'): TimeGrid {
   if (kind === 'uniform') return ddimTimesteps(steps, T);
-  if (kind !== 'quadratic') throw new RangeError(`unknown time grid "${kind}"; valid: ${GRIDS.join(', ')}`);
+  if (kind !== 'quadratic' && kind !== 'linear') throw new RangeError(`unknown time grid "${kind}"; valid: ${GRIDS.join(', ')}`);
   const top = Math.round(0.991 * T);
   if (!Number.isInteger(steps) || steps <= 0 || steps >= top) throw new RangeError(`steps must be in 1..${top - 1}, got ${steps}`);
   const pts: number[] = [];
-  for (let k = 0; k <= steps; k++) pts.push(roundHalfEven((k / steps) ** 2 * top));
+  const shape = kind === 'quadratic' ? (k: number) => (k / steps) ** 2 : (k: number) => k / steps;
+  for (let k = 0; k <= steps; k++) pts.push(roundHalfEven(shape(k) * top));
   pts[0] = 0;
   pts[steps] = top;
   for (let i = 1; i < steps; i++) pts[i] = Math.max(pts[i], pts[i - 1] + 1);

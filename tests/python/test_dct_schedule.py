@@ -155,3 +155,20 @@ def test_ddim_timesteps_1000_is_rejected_or_in_range():
     except ValueError:
         return
     assert seq.max() <= 999
+
+
+def test_linear_grid_is_trailing_and_even():
+    from export.diffusion import time_grid
+    t, prev = time_grid(10, 1000, "linear")
+    assert t.tolist() == [99, 198, 297, 396, 496, 595, 694, 793, 892, 991]
+    assert prev.tolist() == [0] + t[:-1].tolist()
+    t12, _ = time_grid(12, 1000, "linear")          # any step count, not only divisors of T
+    assert len(t12) == 12 and t12[-1] == 991 and np.all(np.diff(t12) > 0)
+    with pytest.raises(ValueError):
+        time_grid(12, 1000, "uniform")
+
+
+def test_unknown_grid_lists_valid_ones():
+    from export.diffusion import time_grid
+    with pytest.raises(ValueError, match="linear"):
+        time_grid(10, 1000, "cubic")

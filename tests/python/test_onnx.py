@@ -169,7 +169,8 @@ def _load_trace(path):
 def test_traces_exist():
     names = {p.stem for p in TRACES}
     assert names == {f"{s}-{m}" for s in ("ddim", "dpmpp") for m in ("predict", "switch", "control")} | {
-        "dpmpp-switch-quadratic", "ddim-control-quadratic"}
+        "dpmpp-switch-quadratic", "ddim-control-quadratic", "ddim-predict-linear", "ddim-switch-linear",
+        "dpmpp-control-linear"}
 
 
 @pytest.mark.parametrize("path", TRACES, ids=[p.stem for p in TRACES])

@@ -55,6 +55,23 @@ describe('schedule', () => {
     expect(validStepCounts()).not.toContain(1000);
     expect(validStepCounts()).toContain(100);
   });
+  it('builds the same linear and quadratic grids as Python', () => {
+    const ref = fx('schedule.json');
+    for (const kind of ['linear', 'quadratic'] as const) {
+      for (const [s, g] of Object.entries(ref.other_grids[kind]) as [string, { timesteps: number[]; prev: number[] }][]) {
+        const got = timeGrid(Number(s), 1000, kind);
+        expect(got.t).toEqual(g.timesteps);
+        expect(got.prev).toEqual(g.prev);
+      }
+    }
+  });
+  it('spaces the linear grid evenly from 0 to 991 for any step count', () => {
+    const g = timeGrid(10, 1000, 'linear');
+    expect(g.t).toEqual([99, 198, 297, 396, 496, 595, 694, 793, 892, 991]);
+    expect(g.prev).toEqual([0, 99, 198, 297, 396, 496, 595, 694, 793, 892]);
+    expect(timeGrid(12, 1000, 'linear').t.length).toBe(12);   // 12 does not divide 1000: fine off the uniform grid
+    expect(() => timeGrid(12, 1000, 'uniform')).toThrow(RangeError);
+  });
   it('builds a strictly increasing quadratic grid ending at 991', () => {
     for (const s of [3, 5, 10, 20, 100, 500]) {
       const g = timeGrid(s, 1000, 'quadratic');

@@ -13,7 +13,7 @@ export interface Trace {
   parts: string[];
   timesteps: number[];
   late_t: number;
-  grid: 'uniform' | 'quadratic';
+  grid: 'uniform' | 'quadratic' | 'linear';
   arrays: Record<string, { data: Float32Array; shape: number[] }>;
 }
 
