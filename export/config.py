@@ -74,6 +74,7 @@ class Preset:
     noise_steps: int = 1000
     mod_test: float = 1.0                # P(conditioning used) per sampling call
     default_steps: int = 100             # default sampling steps of the shipped model
+    default_grid: str = "uniform"        # default time grid (export.diffusion.GRIDS)
     # switch: the target mask is dropped once t <= late_t (the reference: 200, i.e. the
     # last 20 of 100 DDIM steps). The web presets hold it to the end (late_t = 0):
     # with the compact nets the released steps drift off the drawn target (measured in
@@ -106,24 +107,24 @@ _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=23_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(16, 19, 21, 22), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=20, late_t=0,
+    mod_test=1.0, default_steps=12, default_grid="linear", late_t=0,
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="h36m-web-long", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=120_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(60, 80, 95, 105, 115), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=20, late_t=0,
+    mod_test=1.0, default_steps=12, default_grid="linear", late_t=0,
     notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
 _register(Preset(
     name="h36m-web-2", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=63_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
-                      milestones=(18, 27, 33, 37), gamma=0.5, mod_train=0.8, bf16=True,
+    train=TrainConfig(iterations=56_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(15, 22, 27, 30), gamma=0.5, mod_train=0.8, bf16=True,
                       restart=23_000, init_from="h36m-web", eval_every=5000),
-    mod_test=1.0, default_steps=20, late_t=0,
+    mod_test=1.0, default_steps=12, default_grid="linear", late_t=0,
     notes="h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
-          "for 40k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
-          "halved at +18k, +27k, +33k and +37k), because its learning curve was still falling."))
+          "for 33k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
+          "halved at +15k, +22k, +27k and +30k), because its learning curve was still falling."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

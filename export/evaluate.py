@@ -69,6 +69,7 @@ def evaluate(args) -> dict:
         preset = get_preset(man.get("training", {}).get("preset") or f"{args.dataset}-web")
         steps = args.steps or man.get("default_steps", preset.default_steps)
         args.sampler = args.sampler or man.get("default_sampler", "ddim")
+        args.grid = args.grid or man.get("default_grid", "uniform")
         net = OrtNet(model, args.threads)
         samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                   sampler=args.sampler, batch_windows=args.batch_windows,
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
     ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default=None, help="default: the manifest's")
-    ap.add_argument("--grid", choices=list(GRIDS), default="uniform", help="time grid")
+    ap.add_argument("--grid", choices=list(GRIDS), default=None, help="time grid (default: the manifest's)")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
     ap.add_argument("--seed", type=int, default=0)

@@ -98,6 +98,7 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
         "late_t": preset.late_t,   # switch: target mask dropped once t <= late_t (reference: 200)
         "default_steps": preset.default_steps,
         "default_sampler": "ddim",
+        "default_grid": preset.default_grid,
         "params": params,
         "model": to_dict(preset.model),
         "training": training,
