@@ -2,10 +2,12 @@
 import type { Manifest } from '../src/manifest';
 import { modelContext, predict } from '../src/predict';
 import type { NoiseModel, SamplerKind } from '../src/sampler';
+import type { GridKind } from '../src/schedule';
 
 export interface BenchRow {
   runtime: string;
   sampler: SamplerKind;
+  grid?: GridKind;
   K: number;
   steps: number;
   total_ms: number;
@@ -14,15 +16,18 @@ export interface BenchRow {
   outside_share: number;
 }
 
-export interface BenchConfig { K: number; steps: number; sampler: SamplerKind }
+export interface BenchConfig { K: number; steps: number; sampler: SamplerKind; grid?: GridKind }
 
 /** K in {1, 10, 50} x DDIM steps in {100, 20, 10}, plus the rows of the accuracy-vs-cost table (K = 10). */
 export const CONFIGS: BenchConfig[] = [];
 for (const K of [1, 10, 50]) for (const steps of [100, 20, 10]) CONFIGS.push({ K, steps, sampler: 'ddim' });
 CONFIGS.push({ K: 10, steps: 50, sampler: 'ddim' }, { K: 10, steps: 5, sampler: 'ddim' });
 for (const steps of [20, 10, 5]) CONFIGS.push({ K: 10, steps, sampler: 'dpmpp' });
+// the linear (trailing) grid allows step counts that do not divide T: the H36M default is 12
+for (const steps of [15, 12, 10]) CONFIGS.push({ K: 10, steps, sampler: 'ddim', grid: 'linear' });
 
-export const configKey = (c: BenchConfig) => `${c.K}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}`;
+export const configKey = (c: BenchConfig) =>
+  `${c.K}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}${c.grid && c.grid !== 'uniform' ? c.grid.slice(0, 3) : ''}`;
 
 /** `--configs 10x100,10x5dpmpp`: a subset by key (empty: all). */
 export function selectConfigs(only: string | null | undefined): BenchConfig[] {
@@ -39,7 +44,7 @@ export function syntheticObservation(m: Manifest): Float64Array {
   return x;
 }
 
-export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, K: number, steps: number, sampler: SamplerKind, reps = 1): Promise<BenchRow> {
+export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, K: number, steps: number, sampler: SamplerKind, grid: GridKind = 'uniform', reps = 1): Promise<BenchRow> {
   let net = 0;
   const timed: NoiseModel = {
     async eps(x, t, c, cm, B) {
@@ -55,8 +60,8 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
   await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps: 5, sampler, seed: 1 });
   net = 0;
   const t0 = performance.now();
-  for (let r = 0; r < reps; r++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, seed: r });
+  for (let r = 0; r < reps; r++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, grid, seed: r });
   const total = (performance.now() - t0) / reps;
   net /= reps;
-  return { runtime, sampler, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: net, outside_share: (total - net) / total };
+  return { runtime, sampler, grid, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: net, outside_share: (total - net) / total };
 }

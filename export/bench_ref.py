@@ -19,13 +19,15 @@ from .diffusion import Completion, TorchDCT, completion_inputs, cosine_alpha_bar
 from .samplers import sample_dpmpp_2m
 from .onnx_export import torch_from_onnx
 
-# the same rows as bench/common.ts: (K, steps, sampler)
-CONFIGS = ([(K, s, "ddim") for K in (1, 10, 50) for s in (100, 20, 10)] + [(10, 50, "ddim"), (10, 5, "ddim")]
-           + [(10, s, "dpmpp") for s in (20, 10, 5)])
+# the same rows as bench/common.ts: (K, steps, sampler, grid)
+CONFIGS = ([(K, s, "ddim", "uniform") for K in (1, 10, 50) for s in (100, 20, 10)]
+           + [(10, 50, "ddim", "uniform"), (10, 5, "ddim", "uniform")]
+           + [(10, s, "dpmpp", "uniform") for s in (20, 10, 5)]
+           + [(10, s, "ddim", "linear") for s in (15, 12, 10)])
 
 
-def key(K: int, steps: int, sampler: str) -> str:
-    return f"{K}x{steps}" + ("" if sampler == "ddim" else sampler)
+def key(K: int, steps: int, sampler: str, grid: str = "uniform") -> str:
+    return f"{K}x{steps}" + ("" if sampler == "ddim" else sampler) + ("" if grid == "uniform" else grid[:3])
 
 
 def synthetic_observation(H: int, C: int) -> np.ndarray:
@@ -51,8 +53,8 @@ def main(argv=None) -> int:
     obs = synthetic_observation(H, C)
     known, mask, _ = completion_inputs(obs, N)
     only = set(args.configs.split(",")) if args.configs else None
-    for K, steps, sampler in CONFIGS:
-        if only and key(K, steps, sampler) not in only:
+    for K, steps, sampler, grid in CONFIGS:
+        if only and key(K, steps, sampler, grid) not in only:
             continue
         fn = sample_ddim if sampler == "ddim" else sample_dpmpp_2m
         y_known = dct.forward(torch.tensor(known, dtype=torch.float32)[None].repeat(K, 1, 1))
@@ -71,15 +73,15 @@ def main(argv=None) -> int:
             x_T = torch.randn((K, L, C), generator=g)
             z = torch.randn((s, K, L, C), generator=g)
             with torch.inference_mode():
-                fn(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L)
+                fn(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
 
-        run(5)
+        run(5)   # warm-up
         spent["net"] = 0.0
         t0 = time.perf_counter()
         run(steps)
         total = (time.perf_counter() - t0) * 1000
         net_ms = spent["net"] * 1000
-        print(json.dumps({"runtime": f"python-torch-{args.threads}t", "sampler": sampler, "K": K, "steps": steps,
+        print(json.dumps({"runtime": f"python-torch-{args.threads}t", "sampler": sampler, "grid": grid, "K": K, "steps": steps,
                           "total_ms": total, "per_step_ms": total / steps, "net_ms": net_ms,
                           "outside_share": (total - net_ms) / total}), flush=True)
     return 0
