@@ -2,6 +2,8 @@
  * Model manifest (public/models/<id>.json), written by export/onnx_export.py.
  * `parseManifest` validates untrusted JSON and names the first field that is wrong.
  */
+import { gridStepsError, isGrid, maxGridSteps } from './grid';
+import { type GridKind, GRIDS } from './schedule';
 
 export interface Skeleton {
   /** Joint names, root first (index 0). */
@@ -46,6 +48,8 @@ export interface Manifest extends Skeleton {
   late_t: number;
   default_steps: number;
   default_sampler: 'ddim' | 'dpmpp';
+  /** Time grid of the default steps; absent means 'uniform' (the reference DDIM grid). */
+  default_grid?: GridKind;
   params: number;
   /** Mean bone length of each joint to its parent in metres (root: 0), if known. */
   bone_lengths?: number[];
@@ -95,7 +99,13 @@ export function parseManifest(raw: unknown, source = 'manifest'): Manifest {
   if (typeof m.mod_test !== 'number' || m.mod_test < 0 || m.mod_test > 1) fail('field "mod_test" must be a number in [0, 1]');
   const sch = m.schedule as Record<string, unknown> | undefined;
   if (!sch || sch.kind !== 'cosine' || typeof sch.s !== 'number') fail('field "schedule" must be {"kind": "cosine", "s": number}');
-  if ((m.noise_steps as number) % (m.default_steps as number) !== 0) fail('field "default_steps" must divide noise_steps');
+  if (m.default_grid !== undefined && !isGrid(m.default_grid)) fail(`field "default_grid" must be one of ${GRIDS.join(', ')}, got ${JSON.stringify(m.default_grid)}`);
+  const grid = (m.default_grid ?? 'uniform') as GridKind;
+  if (grid === 'uniform') {
+    if ((m.default_steps as number) < 1 || (m.noise_steps as number) % (m.default_steps as number) !== 0) fail('field "default_steps" must divide noise_steps (default_grid uniform)');
+  } else if (gridStepsError(m.default_steps as number, m.noise_steps as number, grid)) {
+    fail(`field "default_steps" must be in 1..${maxGridSteps(m.noise_steps as number, grid)} for default_grid ${grid}`);
+  }
   if (m.default_sampler !== 'ddim' && m.default_sampler !== 'dpmpp') fail('field "default_sampler" must be "ddim" or "dpmpp"');
   const groups = m.groups;
   if (typeof groups !== 'object' || groups === null || Array.isArray(groups)) fail('field "groups" must be an object');

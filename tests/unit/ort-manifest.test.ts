@@ -1,5 +1,7 @@
 /** The onnxruntime adapter (backend choice, model checks) and manifest validation. */
 import { describe, expect, it } from 'vitest';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
 import * as ort from 'onnxruntime-web';
 import * as ortNode from 'onnxruntime-node';
 import { chooseBackend, createNoiseModel, ModelError, verifyModelBytes } from '../../src/ort';
@@ -72,10 +74,32 @@ describe('parseManifest', () => {
     ['channels', (m) => { m.channels = 47; }, /channels/],
     ['parents', (m) => { (m.parents as number[])[3] = 9; }, /parents/],
     ['steps', (m) => { m.default_steps = 7; }, /default_steps/],
+    ['grid name', (m) => { m.default_grid = 'cubic'; }, /field "default_grid" must be one of uniform, quadratic, linear, got "cubic"/],
+    ['grid type', (m) => { m.default_grid = 1; }, /default_grid/],
+    ['non-divisor steps, uniform grid', (m) => { m.default_steps = 12; m.default_grid = 'uniform'; }, /"default_steps" must divide noise_steps/],
+    ['non-divisor steps, no grid', (m) => { m.default_steps = 12; delete m.default_grid; }, /"default_steps" must divide noise_steps/],
+    ['zero steps, linear grid', (m) => { m.default_steps = 0; m.default_grid = 'linear'; }, /"default_steps" must be in 1\.\.990 for default_grid linear/],
+    ['too many steps, linear grid', (m) => { m.default_steps = 995; m.default_grid = 'linear'; }, /"default_steps" must be in 1\.\.990/],
     ['groups', (m) => { (m.groups as Record<string, number[]>).torso = [99]; }, /groups.torso/],
     ['mod_test', (m) => { m.mod_test = 2; }, /mod_test/],
     ['missing id', (m) => { delete m.id; }, /"id"/],
   ];
+  it('reads default_grid: absent is uniform; 12 steps are fine on the linear and quadratic grids', () => {
+    expect(parseManifest(good()).default_grid).toBeUndefined();
+    for (const g of ['linear', 'quadratic']) {
+      const m = { ...good(), default_grid: g, default_steps: 12 };
+      const p = parseManifest(m);
+      expect(p.default_grid).toBe(g);
+      expect(p.default_steps).toBe(12);
+    }
+    expect(parseManifest({ ...good(), default_grid: 'uniform', default_steps: 20 }).default_grid).toBe('uniform');
+  });
+  it('accepts every shipped manifest', () => {
+    const dir = join(__dirname, '..', '..', 'public', 'models');
+    const files: string[] = JSON.parse(readFileSync(join(dir, 'index.json'), 'utf8')).models.map((e: { manifest: string }) => e.manifest);
+    expect(files.length).toBeGreaterThan(0);
+    for (const f of files) expect(() => parseManifest(JSON.parse(readFileSync(join(dir, f), 'utf8')), f)).not.toThrow();
+  });
   it.each(cases)('names the problem: %s', (_n, mutate, re) => {
     const m = good();
     mutate(m);
