@@ -12,7 +12,9 @@
  *   9    1     model id length n (1..64)
  *   10   n     model id, ASCII [A-Za-z0-9][A-Za-z0-9._-]*
  *   10+n 32    model sha256
- *   ...        varints and bytes: mode u8, sampler u8, steps, seed u32, K,
+ *   ...        varints and bytes: mode u8, sampler u8 (low nibble: sampler;
+ *              high nibble: time grid, its index in GRIDS, 0 = uniform, which
+ *              every link made before grids existed has), steps, seed u32, K,
  *              t_his, joints, n_pre, t_pred (checked against the manifest),
  *              flags u8 (1 switchFrames, 2 target, 4 parts, 8 reference),
  *              [switchFrames], [target frames M], [parts bitmask in the
@@ -28,7 +30,9 @@
  * before any is allocated. Only numbers and the manifest's own strings come out.
  */
 import { dctInverse, makeDct, type Dct } from '../dct';
+import { gridStepsError, maxGridSteps } from '../grid';
 import type { Manifest } from '../manifest';
+import { type GridKind, GRIDS } from '../schedule';
 import { ByteReader, ByteWriter, crc32, crc8, fromBase64Url, toBase64Url } from './bytes';
 import { ShareError } from './error';
 import { chooseStep, Q_CODE_MAX, Q_PER_METRE } from './quant';
@@ -45,6 +49,8 @@ export interface SharedView {
   modelSha256: string;
   mode: ShareMode;
   sampler: ShareSampler;
+  /** Time grid of the steps; absent means 'uniform' (the reference DDIM grid). */
+  grid?: GridKind;
   steps: number;
   seed: number;
   /** K. */
@@ -212,8 +218,12 @@ export function encodeShare(view: SharedView, manifest: Manifest): string {
   if (mode < 0) invalid(`mode must be one of ${MODES.join(', ')}`);
   const sampler = SAMPLERS.indexOf(view.sampler);
   if (sampler < 0) invalid(`sampler must be one of ${SAMPLERS.join(', ')}`);
+  const grid = GRIDS.indexOf(view.grid ?? 'uniform');
+  if (grid < 0 || grid > 15) invalid(`grid must be one of ${GRIDS.join(', ')}`);
   const T = manifest.noise_steps;
-  if (!Number.isInteger(view.steps) || view.steps < 1 || view.steps >= T || T % view.steps !== 0) invalid(`steps must divide ${T} and be below it, got ${view.steps}`);
+  if (gridStepsError(view.steps, T, GRIDS[grid])) {
+    invalid(GRIDS[grid] === 'uniform' ? `steps must divide ${T} and be below it, got ${view.steps}` : `steps must be 1..${maxGridSteps(T, GRIDS[grid])} on the ${GRIDS[grid]} grid, got ${view.steps}`);
+  }
   if (!Number.isInteger(view.seed) || view.seed < 0 || view.seed > 0xffffffff) invalid(`seed must be an unsigned 32-bit integer, got ${view.seed}`);
   const K = view.samples;
   if (!Number.isInteger(K) || K < 1 || K > SHARE_LIMITS.samples) invalid(`samples must be 1..${SHARE_LIMITS.samples}, got ${K}`);
@@ -272,7 +282,7 @@ export function encodeShare(view: SharedView, manifest: Manifest): string {
   w.bytes(idBytes);
   for (let i = 0; i < SHA_BYTES; i++) w.u8(parseInt(manifest.sha256.slice(2 * i, 2 * i + 2), 16));
   w.u8(mode);
-  w.u8(sampler);
+  w.u8(sampler | (grid << 4));
   w.uvar(view.steps);
   for (let i = 0; i < 4; i++) w.u8(Math.floor(view.seed / 2 ** (8 * i)) & 255);
   w.uvar(K);
@@ -466,10 +476,14 @@ function decodeOpened(o: Opened, manifests: ManifestSource): SharedView {
   };
   const r = new ByteReader(o.buf, o.body, o.bytes);
   const mode = MODES[r.u8()] ?? bad('unknown mode');
-  const sampler = SAMPLERS[r.u8()] ?? bad('unknown sampler');
+  const sg = r.u8();
+  const sampler = SAMPLERS[sg & 15] ?? bad('unknown sampler');
+  const grid = GRIDS[sg >> 4] ?? bad(`unknown time grid #${sg >> 4}; this app knows ${GRIDS.join(', ')}`);
   const steps = r.uvar();
   const T = m.noise_steps;
-  if (steps < 1 || steps >= T || T % steps !== 0) bad(`${steps} steps; steps must divide ${T} and be below it`);
+  if (gridStepsError(steps, T, grid)) {
+    bad(grid === 'uniform' ? `${steps} steps; steps must divide ${T} and be below it` : `${steps} steps on the ${grid} grid, which takes 1..${maxGridSteps(T, grid)}`);
+  }
   const sb = r.bytes(4);
   const seed = (sb[0] | (sb[1] << 8) | (sb[2] << 16) | (sb[3] << 24)) >>> 0;
   const K = r.uvar();
@@ -527,6 +541,7 @@ function decodeOpened(o: Opened, manifests: ManifestSource): SharedView {
     modelSha256: m.sha256,
     mode,
     sampler,
+    ...(grid !== 'uniform' ? { grid } : {}),
     steps,
     seed,
     samples: K,

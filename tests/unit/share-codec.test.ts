@@ -9,6 +9,7 @@ import {
   decodeShare, encodeShare, payloadFromUrl, readShareHeader, sealEnvelope, shareUrl,
   SHARE_FORMAT, SHARE_LIMITS, ShareError, type ShareErrorCode, type SharedView,
 } from '../../src/share/codec';
+import { GRIDS } from '../../src/schedule';
 import { tinyManifest } from './fixtures';
 import { dimsOf, maxAbs, maxDistance, sampleWorld, synthView } from './share-synth';
 
@@ -180,6 +181,45 @@ describe('share codec: round trips', () => {
     const extra = decodeShare(encodeShare({ ...predict1, switchFrames: 7 }, man), man);
     expect(extra.switchFrames).toBe(7);
     expect(extra.target).toBeUndefined();
+  });
+
+  it('carries the time grid in the sampler byte\'s high nibble: linear with 12 steps comes back; uniform leaves the byte as before', () => {
+    for (const [grid, steps, sampler] of [['linear', 12, 'ddim'], ['quadratic', 7, 'dpmpp'], ['linear', 990, 'dpmpp']] as const) {
+      const s = encodeShare({ ...control4, grid, steps, sampler }, man);
+      const back = decodeShare(s, man);
+      expect([back.grid, back.steps, back.sampler]).toEqual([grid, steps, sampler]);
+      const f = parseFields(bytesOf(s));
+      expect(f.sampler >> 4).toBe(GRIDS.indexOf(grid));
+      expect(f.sampler & 15).toBe(sampler === 'ddim' ? 0 : 1);
+      expect(maxDistance(sampleWorld(back, man), sampleWorld({ ...control4, grid, steps, sampler }, man))).toBeLessThanOrEqual(1e-3);
+    }
+    // uniform (named or absent) writes the byte links had before grids existed, and decodes without a grid
+    expect(encodeShare({ ...predict3, grid: 'uniform' }, man)).toBe(link3);
+    for (const l of [link1, link3, linkSwitch, linkControl]) expect(parseFields(bytesOf(l)).sampler >> 4).toBe(0);
+    expect(decodeShare(link3, man).grid).toBeUndefined();
+    expect('grid' in decodeShare(linkControl, man)).toBe(false);
+  });
+
+  it('checks the steps against the link\'s grid', () => {
+    expect(() => encodeShare({ ...predict1, steps: 12 }, man)).toThrow(/steps must divide 1000/);
+    expect(() => encodeShare({ ...predict1, steps: 12, grid: 'uniform' }, man)).toThrow(ShareError);
+    expect(() => encodeShare({ ...predict1, steps: 991, grid: 'linear' }, man)).toThrow(/1\.\.990 on the linear grid/);
+    expect(() => encodeShare({ ...predict1, grid: 'cubic' as never }, man)).toThrow(/grid must be one of uniform, quadratic, linear/);
+    const f = parseFields(bytesOf(link1));
+    // 12 steps are fine on the linear grid (index 2), not on the uniform one
+    expect(decodeShare(buildPayload({ ...f, sampler: (2 << 4) | f.sampler, steps: 12 }), man).steps).toBe(12);
+    expectCode(buildPayload({ ...f, steps: 12 }), 'invalid', /12 steps; steps must divide 1000/);
+    expectCode(buildPayload({ ...f, sampler: (2 << 4) | f.sampler, steps: 991 }), 'invalid', /991 steps on the linear grid, which takes 1\.\.990/);
+  });
+
+  it('refuses an unknown grid with a clear error', () => {
+    const f = parseFields(bytesOf(link1));
+    for (const g of [3, 15]) {
+      const e = expectCode(buildPayload({ ...f, sampler: (g << 4) | f.sampler }), 'invalid', new RegExp(`unknown time grid #${g}; this app knows uniform, quadratic, linear`));
+      expect(e.message).toMatch(/^this link holds an impossible setting/);
+    }
+    // an unknown sampler with a known grid is still the sampler's error
+    expectCode(buildPayload({ ...f, sampler: (2 << 4) | 2 }), 'invalid', /unknown sampler/);
   });
 
   it('is deterministic and its header can be read without a manifest', () => {

@@ -68,6 +68,8 @@ describe('share format 1 (golden link)', () => {
     const v = goldenView();
     const back = decodeShare(GOLDEN, man);
     expect([back.mode, back.sampler, back.steps, back.seed, back.samples, back.switchFrames]).toEqual([v.mode, v.sampler, v.steps, v.seed, v.samples, v.switchFrames]);
+    // made before time grids existed: the reference (uniform) grid, which a view leaves out
+    expect(back.grid).toBeUndefined();
     expect(back.parts).toEqual(['left_leg', 'right_arm']);
     expect(maxAbs(back.observation, v.observation)).toBeLessThanOrEqual(0.05e-3 + 1e-7);
     expect(maxAbs(back.target!, v.target!)).toBeLessThanOrEqual(0.05e-3 + 1e-9);
