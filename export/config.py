@@ -118,13 +118,13 @@ _register(Preset(
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
 _register(Preset(
     name="h36m-web-2", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=48_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
-                      milestones=(12, 17, 21, 23), gamma=0.5, mod_train=0.8, bf16=True,
+    train=TrainConfig(iterations=52_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(14, 20, 24, 27), gamma=0.5, mod_train=0.8, bf16=True,
                       restart=23_000, init_from="h36m-web", eval_every=5000),
     mod_test=1.0, default_steps=12, default_grid="linear", late_t=0,
     notes="h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
-          "for 25k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
-          "halved at +12k, +17k, +21k and +23k), because its learning curve was still falling."))
+          "for 29k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
+          "halved at +14k, +20k, +24k and +27k), because its learning curve was still falling."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -22,9 +22,9 @@ def test_continued_schedule_counts_from_its_restart():
     assert p.train.restart == 23_000 and p.train.init_from == "h36m-web"
     assert lr_at(23_000, p) == pytest.approx(4e-4 / 300)        # warm-up again, from the parent's end
     assert lr_at(23_300, p) == pytest.approx(4e-4)
-    assert lr_at(34_999, p) == pytest.approx(4e-4)
-    assert lr_at(35_000, p) == pytest.approx(2e-4)
-    assert lr_at(47_999, p) == pytest.approx(4e-4 / 16)
+    assert lr_at(36_999, p) == pytest.approx(4e-4)
+    assert lr_at(37_000, p) == pytest.approx(2e-4)
+    assert lr_at(51_999, p) == pytest.approx(4e-4 / 16)
 
 
 def test_continued_run_needs_its_parent(tmp_path, capsys):
