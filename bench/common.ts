@@ -24,7 +24,8 @@ for (const K of [1, 10, 50]) for (const steps of [100, 20, 10]) CONFIGS.push({ K
 CONFIGS.push({ K: 10, steps: 50, sampler: 'ddim' }, { K: 10, steps: 5, sampler: 'ddim' });
 for (const steps of [20, 10, 5]) CONFIGS.push({ K: 10, steps, sampler: 'dpmpp' });
 // the linear (trailing) grid allows step counts that do not divide T: the H36M default is 12
-for (const steps of [15, 12, 10]) CONFIGS.push({ K: 10, steps, sampler: 'ddim', grid: 'linear' });
+for (const steps of [20, 15, 12, 10, 8]) CONFIGS.push({ K: 10, steps, sampler: 'ddim', grid: 'linear' });
+CONFIGS.push({ K: 10, steps: 10, sampler: 'dpmpp', grid: 'linear' });
 
 export const configKey = (c: BenchConfig) =>
   `${c.K}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}${c.grid && c.grid !== 'uniform' ? c.grid.slice(0, 3) : ''}`;
