@@ -45,6 +45,12 @@ export function nearestStep(steps: number, choices: number[]): number {
   return best;
 }
 
+/** The step count to keep when the grid changes: `steps` if the grid offers it, else the nearest it does. */
+export function snapSteps(steps: number, grid: GridKind, T = 1000): number {
+  const choices = stepChoices(grid, T);
+  return choices.includes(steps) ? steps : nearestStep(steps, choices);
+}
+
 /** ", linear grid" for the non-uniform grids, '' for the reference grid: for status lines. */
 export function gridSuffix(grid: GridKind | undefined): string {
   return grid && grid !== 'uniform' ? `, ${grid} grid` : '';

@@ -18,7 +18,7 @@ export function predictionJson(s: AppState): Record<string, unknown> | string {
   const start = (src?.start ?? 0) + (t.T - t.H);
   // the real continuation, as the CLI writes it: the source's frames (its root moving)
   const gt = src && t.continued === 0 && src.kind !== 'link' && src.start + N <= src.frames;
-  return buildPredictionJson(m, { mode: sm.mode, sampler: sm.sampler, steps: sm.steps, seed: sm.seed, samplesPerWindow: sm.K }, [{
+  return buildPredictionJson(m, { mode: sm.mode, sampler: sm.sampler, steps: sm.steps, grid: sm.grid, seed: sm.seed, samplesPerWindow: sm.K }, [{
     start, observed: t.history, observedOffset: (t.T - H) * S, samples: sm.world, conditioned: sm.conditioned,
     ...(gt ? { groundTruth: src.data, groundTruthOffset: (src.start + H) * S } : {}),
   }]);

@@ -5,9 +5,11 @@
  */
 import './style.css';
 import { readModelBvh } from '../src/bvh';
+import { gridSuffix, snapSteps } from '../src/grid';
 import { parseManifest } from '../src/manifest';
 import { toModelSpace } from '../src/pose';
 import { randomSeed } from '../src/rng';
+import type { GridKind } from '../src/schedule';
 import { ShareError, decodeShare, encodeShare, payloadFromUrl, readShareHeader, shareUrl } from '../src/share/codec';
 import { Cancelled, Engine } from './engine';
 import { examplesFor } from './examples';
@@ -107,7 +109,7 @@ async function loadModel(id: string, opts: { keepSource?: boolean; skipSource?: 
       modelId: id,
       loading: null,
       backend: { name: ready.backend, reason: ready.reason, threads: ready.threads, fromCache: ready.fromCache, loadMs: ready.loadMs },
-      settings: sameSkeleton && opts.keepSource ? st.settings : { ...st.settings, steps: manifest.default_steps, sampler: manifest.default_sampler, switchFrames: Math.min(manifest.switch_frames, manifest.t_pred), parts: [], reference: 'gt' },
+      settings: sameSkeleton && opts.keepSource ? st.settings : { ...st.settings, steps: manifest.default_steps, sampler: manifest.default_sampler, grid: manifest.default_grid ?? 'uniform', switchFrames: Math.min(manifest.switch_frames, manifest.t_pred), parts: [], reference: 'gt' },
       status: sameSkeleton && opts.keepSource && st.track?.samples ? 'done' : 'ready',
     }));
     if (!Number.isFinite(marks.modelLoaded)) {
@@ -261,7 +263,7 @@ function runPrediction(): void {
   const st = s.settings;
   const K = Math.max(1, Math.min(50, Math.round(st.samples) || 1));
   store.set({ settings: { ...st, samples: K }, teach: s.teach.open ? closedTeach() : s.teach });
-  startPrediction({ window: w.window, mode: st.mode, parts: w.parts, samples: K, steps: st.steps, sampler: st.sampler, seed: Math.trunc(st.seed) >>> 0 }, w);
+  startPrediction({ window: w.window, mode: st.mode, parts: w.parts, samples: K, steps: st.steps, sampler: st.sampler, grid: st.grid, seed: Math.trunc(st.seed) >>> 0 }, w);
 }
 
 /** Send a request to the worker; its samples replace the track's when it finishes (unless the observation changed meanwhile). */
@@ -281,11 +283,12 @@ function startPrediction(req: Request, extras: Extras, note?: string): void {
       if (cur.track !== trackAtStart || !trackAtStart) return; // the observation changed meanwhile
       const track = withSamples(trackAtStart, {
         K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, origin: 'model',
-        mode: req.mode, parts: req.parts ?? [], seed: req.seed, steps: req.steps, sampler: req.sampler, ms: d.ms,
+        mode: req.mode, parts: req.parts ?? [], seed: req.seed, steps: req.steps, sampler: req.sampler, grid: req.grid, ms: d.ms,
         target: extras.target, reference: extras.reference,
       });
       const selected = cur.selected !== null && cur.selected < d.samples ? cur.selected : null;
-      store.set({ track, status: 'done', progress: null, selected, predictNote: `${note ?? ''}${d.samples} sample${d.samples > 1 ? 's' : ''} × ${req.steps} ${req.sampler.toUpperCase()} steps in ${(d.ms / 1000).toFixed(2)} s · seed ${req.seed}` });
+      const g = gridSuffix(req.grid);
+      store.set({ track, status: 'done', progress: null, selected, predictNote: `${note ?? ''}${d.samples} sample${d.samples > 1 ? 's' : ''} × ${req.steps} ${req.sampler.toUpperCase()} steps${g && `${g},`} in ${(d.ms / 1000).toFixed(2)} s · seed ${req.seed}` });
       if (!Number.isFinite(marks.firstPrediction)) {
         performance.mark('first-prediction-done');
         marks = { ...marks, firstPrediction: performance.now() };
@@ -415,7 +418,7 @@ async function openLink(payload: string, first: boolean): Promise<void> {
       editor: { open: false, pose: null, undo: [], active: null },
       shared: { view, bytes: new TextEncoder().encode(location.href).length }, linkError: null, teach: closedTeach(),
       status: 'done',
-      predictNote: `Shared view: ${view.samples} sample${view.samples > 1 ? 's' : ''} (${view.mode}, ${view.steps} ${view.sampler.toUpperCase()} steps, seed ${view.seed}) decoded from the link, not re-run.`,
+      predictNote: `Shared view: ${view.samples} sample${view.samples > 1 ? 's' : ''} (${view.mode}, ${view.steps} ${view.sampler.toUpperCase()} steps${gridSuffix(view.grid)}, seed ${view.seed}) decoded from the link, not re-run.`,
     }));
     playhead.frame = 0;
     playhead.playing = true;
@@ -433,7 +436,7 @@ async function useDefaultModel(): Promise<void> {
   if (chosen) await loadModel(chosen.id);
 }
 
-/** Run the model again on the link's own inputs (observation, target, reference, parts) with its seed, steps and sampler. */
+/** Run the model again on the link's own inputs (observation, target, reference, parts) with its seed, steps, sampler and grid. */
 function resample(): void {
   const s = store.get();
   const sh = s.shared, m = s.manifest;
@@ -443,9 +446,10 @@ function resample(): void {
   const window: PredictWindow = { observed: toModelSpace(v.observation, m.t_his, J) };
   if (v.target) window.target = v.target.slice();
   if (v.reference) window.reference = v.reference.slice();
-  store.set((st) => ({ settings: { ...st.settings, samples: v.samples, steps: v.steps, sampler: v.sampler, seed: v.seed, mode: v.mode, parts: v.parts?.slice() ?? [] } }));
+  const grid = v.grid ?? 'uniform';
+  store.set((st) => ({ settings: { ...st.settings, samples: v.samples, steps: v.steps, sampler: v.sampler, grid, seed: v.seed, mode: v.mode, parts: v.parts?.slice() ?? [] } }));
   startPrediction(
-    { window, mode: v.mode, parts: v.parts?.slice(), samples: v.samples, steps: v.steps, sampler: v.sampler, seed: v.seed },
+    { window, mode: v.mode, parts: v.parts?.slice(), samples: v.samples, steps: v.steps, sampler: v.sampler, grid, seed: v.seed },
     { target: v.target?.slice(), reference: v.reference?.slice() },
     'Re-sampled from the link: ',
   );
@@ -501,7 +505,7 @@ function openTeach(): void {
     return;
   }
   const st = s.settings;
-  const req: Request = { window: w.window, mode: st.mode, parts: w.parts, samples: TEACH_SAMPLES, steps: st.steps, sampler: st.sampler, seed: Math.trunc(st.seed) >>> 0, trace: { maxSteps: TEACH_MAX_STEPS } };
+  const req: Request = { window: w.window, mode: st.mode, parts: w.parts, samples: TEACH_SAMPLES, steps: st.steps, sampler: st.sampler, grid: st.grid, seed: Math.trunc(st.seed) >>> 0, trace: { maxSteps: TEACH_MAX_STEPS } };
   const observed = w.window.observed.slice();
   const prevStatus = s.status;
   const trackAtStart = t;
@@ -521,7 +525,7 @@ function openTeach(): void {
         return;
       }
       const data: TeachData = {
-        ...d.trace, mode: req.mode, K: d.samples, N: t.N, H: t.H, L: m.n_pre, C: m.channels, J: t.J, sampler: req.sampler, seed: req.seed,
+        ...d.trace, mode: req.mode, K: d.samples, N: t.N, H: t.H, L: m.n_pre, C: m.channels, J: t.J, sampler: req.sampler, grid: req.grid, seed: req.seed,
         observed, root: [t.root[0], t.root[1], t.root[2]], parts: req.parts ?? [], targetFrames: w.target ? w.target.length / m.channels : 0,
       };
       store.set({ status: back(), progress: null, teach: { open: true, busy: false, error: null, data, step: 0, playing: false } });
@@ -665,6 +669,10 @@ const actions = {
   cancel: cancelPrediction,
   continueSample,
   resetTrack,
+  /** A new time grid; a step count the grid does not offer snaps to the nearest one it does. */
+  setGrid(grid: GridKind) {
+    store.set((s) => ({ settings: { ...s.settings, grid, steps: snapSteps(s.settings.steps, grid, s.manifest?.noise_steps ?? 1000) } }));
+  },
   newSeed() {
     store.set((s) => ({ settings: { ...s.settings, seed: randomSeed() } }));
   },
@@ -765,7 +773,7 @@ const hook = {
   get samplesModel() { return copySamples('motion'); },
   get lastPrediction() {
     const sm = store.get().track?.samples;
-    return sm ? { mode: sm.mode, K: sm.K, steps: sm.steps, sampler: sm.sampler, seed: sm.seed, parts: sm.parts.slice(), ms: sm.ms } : null;
+    return sm ? { mode: sm.mode, K: sm.K, steps: sm.steps, sampler: sm.sampler, grid: sm.grid, seed: sm.seed, parts: sm.parts.slice(), ms: sm.ms } : null;
   },
   /** The switch target: the drawn pose (world [J][3]) and the frames [M][C] the last switch prediction used. */
   get switchTarget() {
@@ -812,7 +820,7 @@ const hook = {
   get share() {
     const s = store.get();
     const fresh = s.share.of === (s.track?.samples ?? null);
-    return { url: fresh ? s.share.url : null, bytes: fresh ? s.share.bytes : 0, error: s.share.error, linkError: s.linkError, shared: s.shared ? { mode: s.shared.view.mode, samples: s.shared.view.samples, seed: s.shared.view.seed, steps: s.shared.view.steps, sampler: s.shared.view.sampler, parts: s.shared.view.parts ?? [] } : null };
+    return { url: fresh ? s.share.url : null, bytes: fresh ? s.share.bytes : 0, error: s.share.error, linkError: s.linkError, shared: s.shared ? { mode: s.shared.view.mode, samples: s.shared.view.samples, seed: s.shared.view.seed, steps: s.shared.view.steps, sampler: s.shared.view.sampler, grid: s.shared.view.grid ?? 'uniform', parts: s.shared.view.parts ?? [] } : null };
   },
   /** A BVH text read back with the model's skeleton (src/bvh readModelBvh): positions [frames][J][3]. */
   readBvh(text: string) {

@@ -6,6 +6,7 @@
 import type { Manifest } from '../src/manifest';
 import type { Mode } from '../src/completion';
 import type { SamplerKind } from '../src/sampler';
+import type { GridKind } from '../src/schedule';
 
 export interface LoadMessage {
   type: 'load';
@@ -39,6 +40,8 @@ export interface PredictMessage {
   samples: number;
   steps: number;
   sampler: SamplerKind;
+  /** Time grid of the steps. */
+  grid: GridKind;
   seed: number;
   /** Record every sampler step (the teaching view): at most this many steps, evenly spread, the last included. */
   trace?: { maxSteps: number };

@@ -1,8 +1,9 @@
 /**
  * Share links in the app: the current view as a `SharedView` for
  * src/share/codec.ts, and a decoded view back into a source, a track with its
- * samples and the settings that made them. No DOM here; the codec validates
- * everything a link holds, and nothing from a link is ever used as markup.
+ * samples and the settings that made them (a view without a grid is on the
+ * uniform one). No DOM here; the codec validates everything a link holds, and
+ * nothing from a link is ever used as markup.
  */
 import { dctInverse, makeDct } from '../src/dct';
 import type { Manifest } from '../src/manifest';
@@ -22,6 +23,7 @@ export function sharedViewOf(s: AppState): SharedView | string {
     modelSha256: m.sha256,
     mode: sm.mode,
     sampler: sm.sampler,
+    grid: sm.grid,
     steps: sm.steps,
     seed: sm.seed,
     samples: sm.K,
@@ -57,14 +59,14 @@ export function restoreShared(view: SharedView, m: Manifest, ms = 0): Restored {
   const motion = dctInverse(makeDct(N, L), view.spectra, C, view.samples);
   const samples: Omit<Samples, 'world'> = {
     K: view.samples, motion, spectra: view.spectra.slice(), conditioned: true, origin: 'link',
-    mode: view.mode, parts: view.parts?.slice() ?? [], seed: view.seed, steps: view.steps, sampler: view.sampler, ms,
+    mode: view.mode, parts: view.parts?.slice() ?? [], seed: view.seed, steps: view.steps, sampler: view.sampler, grid: view.grid ?? 'uniform', ms,
     target: view.target?.slice(), reference: view.reference?.slice(),
   };
   const track = withSamples(base, samples);
   const root = rootAt(view.observation, H - 1, J);
   const target = view.target ? fromModelSpace(view.target.subarray(0, C), 1, J, root) : null;
   const settings: Partial<Settings> = {
-    samples: view.samples, steps: view.steps, sampler: view.sampler, seed: view.seed, mode: view.mode,
+    samples: view.samples, steps: view.steps, sampler: view.sampler, grid: view.grid ?? 'uniform', seed: view.seed, mode: view.mode,
     parts: view.parts?.slice() ?? [],
     reference: view.reference ? 'link' : 'gt',
   };

@@ -10,6 +10,7 @@
 import type { Manifest } from '../src/manifest';
 import type { Mode } from '../src/completion';
 import type { SamplerKind } from '../src/sampler';
+import type { GridKind } from '../src/schedule';
 import type { SharedView } from '../src/share/codec';
 import type { TraceOut } from './protocol';
 import type { Errors } from './skeleton';
@@ -55,6 +56,8 @@ export interface Samples {
   seed: number;
   steps: number;
   sampler: SamplerKind;
+  /** Time grid of the steps. */
+  grid: GridKind;
   ms: number;
   /** Switch: the target frames [M][C] used; control: the reference [N][C] used. */
   target?: Float64Array;
@@ -87,6 +90,8 @@ export interface Settings {
   samples: number;
   steps: number;
   sampler: SamplerKind;
+  /** Time grid of the steps (set from the manifest's default_grid when a model loads). */
+  grid: GridKind;
   seed: number;
   mode: Mode;
   parts: string[];
@@ -129,6 +134,7 @@ export interface TeachData extends TraceOut {
   C: number;
   J: number;
   sampler: SamplerKind;
+  grid: GridKind;
   seed: number;
   /** The observation, model space [H][C], and the root the skeletons stand at. */
   observed: Float64Array;
@@ -199,7 +205,7 @@ export function initialState(): AppState {
     sourceError: null,
     sourceBusy: null,
     track: null,
-    settings: { samples: 10, steps: 100, sampler: 'ddim', seed: 0, mode: 'predict', parts: [], switchFrames: 50, reference: 'gt' },
+    settings: { samples: 10, steps: 100, sampler: 'ddim', grid: 'uniform', seed: 0, mode: 'predict', parts: [], switchFrames: 50, reference: 'gt' },
     progress: null,
     predictError: null,
     predictNote: null,

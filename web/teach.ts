@@ -166,7 +166,7 @@ export function bindTeach(store: Store, actions: TeachActions): { render(s: AppS
       const d = tc.data;
       el.status.textContent = tc.busy
         ? (s.progress ? `Sampling with every step recorded… ${s.progress.step} / ${s.progress.steps}` : 'Sampling with every step recorded…')
-        : d ? `One ${d.sampler.toUpperCase()} run of sample #1 (seed ${d.seed}, ${d.mode}${d.mode === 'control' && d.parts.length ? `: ${d.parts.join(', ')}` : ''}); ${d.index.length} of ${d.steps} steps recorded. The skeletons over the timeline, left to right:` : '';
+        : d ? `One ${d.sampler.toUpperCase()} run${d.grid !== 'uniform' ? ` on the ${d.grid} time grid` : ''} of sample #1 (seed ${d.seed}, ${d.mode}${d.mode === 'control' && d.parts.length ? `: ${d.parts.join(', ')}` : ''}); ${d.index.length} of ${d.steps} steps recorded. The skeletons over the timeline, left to right:` : '';
       el.error.hidden = !tc.error;
       el.error.textContent = tc.error ?? '';
       el.body.hidden = !d;

@@ -4,7 +4,8 @@
  */
 import type { Mode } from '../src/completion';
 import type { SamplerKind } from '../src/sampler';
-import { validStepCounts } from '../src/schedule';
+import { gridSuffix, stepChoices } from '../src/grid';
+import type { GridKind } from '../src/schedule';
 import type { Actions } from './main';
 import { examplesFor } from './examples';
 import { sizeText } from './share';
@@ -40,6 +41,7 @@ function fillSelect(sel: HTMLSelectElement, options: [string, string][], value: 
 }
 
 const MB = (n: number) => (n / 1e6).toFixed(1);
+const GRID_LABELS: [GridKind, string][] = [['uniform', 'uniform (reference)'], ['linear', 'linear (trailing)'], ['quadratic', 'quadratic']];
 const PART_LABELS: Record<string, string> = { right_leg: 'Right leg', left_leg: 'Left leg', torso: 'Torso & head', left_arm: 'Left arm', right_arm: 'Right arm' };
 const partLabel = (p: string) => PART_LABELS[p] ?? p.replace(/_/g, ' ').replace(/^./, (c) => c.toUpperCase());
 
@@ -50,7 +52,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     webgpu: $<HTMLInputElement>('webgpu'), backend: $('backend'), modelError: $('model-error'),
     source: $<HTMLSelectElement>('source'), file: $<HTMLInputElement>('file'),
     obsRange: $('obs-range'), obsStart: $<HTMLInputElement>('obs-start'), obsStartText: $('obs-start-text'), obsInfo: $('obs-info'), fileError: $('file-error'),
-    mode: $<HTMLSelectElement>('mode'), samples: $<HTMLInputElement>('samples'), steps: $<HTMLSelectElement>('steps'), sampler: $<HTMLSelectElement>('sampler'),
+    mode: $<HTMLSelectElement>('mode'), samples: $<HTMLInputElement>('samples'), steps: $<HTMLSelectElement>('steps'), sampler: $<HTMLSelectElement>('sampler'), grid: $<HTMLSelectElement>('grid'),
     seed: $<HTMLInputElement>('seed'), dice: $('dice'),
     switchBox: $('switch-box'), switchFrames: $<HTMLInputElement>('switch-frames'), editTarget: $<HTMLButtonElement>('edit-target'), targetInfo: $('target-info'),
     controlBox: $('control-box'), parts: $('parts'), reference: $<HTMLSelectElement>('control-reference'),
@@ -122,6 +124,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
   });
   el.steps.addEventListener('change', () => settings({ steps: Number(el.steps.value) }));
   el.sampler.addEventListener('change', () => settings({ sampler: el.sampler.value as SamplerKind }));
+  el.grid.addEventListener('change', () => actions.setGrid(el.grid.value as GridKind));
   el.seed.addEventListener('change', () => {
     const n = Math.max(0, Math.min(2 ** 32 - 1, Math.trunc(Number(el.seed.value)) || 0));
     el.seed.value = String(n);
@@ -294,11 +297,16 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     const st = s.settings;
     if (el.mode.value !== st.mode) el.mode.value = st.mode;
     if (document.activeElement !== el.samples && el.samples.value !== String(st.samples)) el.samples.value = String(st.samples);
-    const stepOpts = validStepCounts(m?.noise_steps ?? 1000).filter((n) => n >= 2).map((n): [string, string] => [String(n), `${n}${m && n === m.default_steps ? ' (default)' : ''}`]);
+    const defGrid = m ? m.default_grid ?? 'uniform' : null;
+    // a step count from a link may be one the list does not offer: it is shown too
+    const offered = stepChoices(st.grid, m?.noise_steps ?? 1000);
+    const counts = offered.includes(st.steps) ? offered : [...offered, st.steps].sort((a, b) => a - b);
+    const stepOpts = counts.map((n): [string, string] => [String(n), `${n}${m && n === m.default_steps && st.grid === defGrid ? ' (default)' : ''}`]);
     fillSelect(el.steps, stepOpts, String(st.steps));
     if (el.sampler.value !== st.sampler) el.sampler.value = st.sampler;
+    fillSelect(el.grid, GRID_LABELS.map(([g, label]): [string, string] => [g, `${label}${g === defGrid ? ' (default)' : ''}`]), st.grid);
     if (document.activeElement !== el.seed && el.seed.value !== String(st.seed)) el.seed.value = String(st.seed);
-    for (const x of [el.mode, el.samples, el.steps, el.sampler, el.seed, el.dice as HTMLButtonElement, el.switchFrames, el.reference]) (x as HTMLInputElement).disabled = s.status === 'sampling' || !m;
+    for (const x of [el.mode, el.samples, el.steps, el.sampler, el.grid, el.seed, el.dice as HTMLButtonElement, el.switchFrames, el.reference]) (x as HTMLInputElement).disabled = s.status === 'sampling' || !m;
 
     show(el.switchBox, st.mode === 'switch');
     if (m) el.switchFrames.max = String(m.t_pred);
@@ -405,7 +413,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     show(el.sharedBox, linked);
     if (linked && s.shared) {
       const v = s.shared.view;
-      setText(el.sharedText, `Opened from a link (${sizeText(s.shared.bytes)}): ${v.samples} sample${v.samples > 1 ? 's' : ''}, ${v.mode}${v.parts?.length ? ` (${v.parts.map(partLabel).join(', ')})` : ''}, ${v.steps} ${v.sampler.toUpperCase()} steps, seed ${v.seed}. ${sm?.origin === 'link' ? 'Decoded, not re-run.' : 'Re-sampled by this page.'}`);
+      setText(el.sharedText, `Opened from a link (${sizeText(s.shared.bytes)}): ${v.samples} sample${v.samples > 1 ? 's' : ''}, ${v.mode}${v.parts?.length ? ` (${v.parts.map(partLabel).join(', ')})` : ''}, ${v.steps} ${v.sampler.toUpperCase()} steps${gridSuffix(v.grid)}, seed ${v.seed}. ${sm?.origin === 'link' ? 'Decoded, not re-run.' : 'Re-sampled by this page.'}`);
     }
     el.resample.disabled = !linked || busy;
     show(el.linkError, !!s.linkError);

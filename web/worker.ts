@@ -235,6 +235,7 @@ async function run(msg: PredictMessage): Promise<void> {
       samples: msg.samples,
       steps: msg.steps,
       sampler: msg.sampler,
+      grid: msg.grid,
       seed: msg.seed,
       signal: ctrl.signal,
       trace: !!rec,

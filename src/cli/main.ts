@@ -1,10 +1,13 @@
 /**
  * humanmac CLI:
  *   npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh>
- *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--seed 0]
+ *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp]
+ *     [--grid uniform|linear|quadratic] [--seed 0]
  *     [--start F[,F2,...]] [--mode predict|switch|control] [--target <file.json|file.bvh>]
  *     [--parts left_arm,right_leg,...] [--backend node|wasm]
  * --start: first frame of each observation window, counted at the model's fps.
+ * --grid: the time grid of the steps (default: the manifest's default_grid, else uniform);
+ *   uniform takes a divisor of noise_steps, linear and quadratic any count up to 990 (of 1000).
  * Errors: exit code 1 and one line naming the problem.
  */
 import { existsSync, readFileSync, writeFileSync } from 'node:fs';
@@ -17,13 +20,15 @@ import { MODES, type Mode } from '../completion';
 import { parseMotionJson, resampleClip, type PositionsClip } from '../motion-json';
 import { predictionJson } from '../prediction-json';
 import { SAMPLERS, type SamplerKind } from '../sampler';
+import { GRIDS } from '../schedule';
+import { gridStepsError, gridSuffix, isGrid, maxGridSteps } from '../grid';
 import { importBvhClip, exportBvh } from './bvh-io';
 
 class CliError extends Error {}
 
-const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
+const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
 
-const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'seed', 'start', 'mode', 'target', 'parts', 'backend'];
+const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend'];
 
 export function parseArgs(argv: string[]): Record<string, string> {
   const [cmd, ...rest] = argv;
@@ -91,8 +96,14 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   const ctx = modelContext(manifest);
   const { H, N, J } = ctx;
   const K = intArg(a.samples, 'samples', 10, 1, 1000);
-  const steps = intArg(a.steps, 'steps', manifest.default_steps, 1, manifest.noise_steps);
-  if (manifest.noise_steps % steps) throw new CliError(`--steps must divide ${manifest.noise_steps}, got ${steps}`);
+  const grid = a.grid ?? manifest.default_grid ?? 'uniform';
+  if (!isGrid(grid)) throw new CliError(`--grid must be one of ${GRIDS.join(', ')}, got "${a.grid}"`);
+  const T = manifest.noise_steps;
+  const steps = intArg(a.steps, 'steps', manifest.default_steps, 1, T);
+  if (gridStepsError(steps, T, grid)) {
+    const def = a.steps === undefined ? ` (the model's default, for its ${manifest.default_grid ?? 'uniform'} grid): pass --steps` : '';
+    throw new CliError(grid === 'uniform' ? `--steps must divide ${T}, got ${steps}${def}` : `--steps must be in 1..${maxGridSteps(T, grid)} for --grid ${grid}, got ${steps}${def}`);
+  }
   const seed = intArg(a.seed, 'seed', 0, 0, 2 ** 31 - 1);
   const mode = (a.mode ?? 'predict') as Mode;
   if (!MODES.includes(mode)) throw new CliError(`--mode must be one of ${MODES.join(', ')}, got "${a.mode}"`);
@@ -136,11 +147,11 @@ export async function run(argv: string[], log: (s: string) => void = console.log
     ? { backend: 'wasm' as const, executionProviders: ['wasm'], threads: 1, reason: 'onnxruntime-web (WASM) in Node' }
     : { backend: 'cpu' as const, executionProviders: ['cpu'], threads: 2, reason: 'onnxruntime-node' };
   const model = await createNoiseModel(ort, bytes, manifest, choice);
-  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, seed });
+  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, grid, seed });
   await model.release();
 
   const S = J * 3;
-  const out = predictionJson(manifest, { mode, sampler, steps, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
+  const out = predictionJson(manifest, { mode, sampler, steps, grid, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
     const root = rootAt(clip.data, s0 + H - 1, J);
     const world = new Float32Array(K * N * S);
     for (let k = 0; k < K; k++) world.set(fromModelSpace(res.motion, N, J, root, (wi * K + k) * N * ctx.C), k * N * S);
@@ -151,7 +162,7 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   }));
   if (outExt === '.json') {
     writeFileSync(a.out, JSON.stringify(out));
-    log(`wrote ${a.out}: ${starts.length} window(s) x ${K} samples, ${steps} ${sampler} steps`);
+    log(`wrote ${a.out}: ${starts.length} window(s) x ${K} samples, ${steps} ${sampler} steps${gridSuffix(grid)}`);
   } else {
     const files: string[] = [];
     const stem = a.out.slice(0, -4);

@@ -1,6 +1,6 @@
 /** The CLI on synthetic JSON and BVH inputs (written by our own code), with the tiny model. */
 import { spawnSync } from 'node:child_process';
-import { mkdtempSync, readFileSync, writeFileSync, existsSync } from 'node:fs';
+import { copyFileSync, mkdtempSync, readFileSync, writeFileSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { describe, expect, it } from 'vitest';
@@ -76,10 +76,42 @@ describe('cli predict', () => {
     await run(['predict', '--input', input, '--out', out, '--model', MODEL, '--samples', '2', '--steps', '10', '--mode', 'control', '--parts', 'left_arm,right_leg'], quiet);
     expect(JSON.parse(readFileSync(out, 'utf8')).mode).toBe('control');
   });
+  it('--grid linear takes 12 steps and the output says so; the manifest\'s default_grid is the default', async () => {
+    const input = writeJson('grid.json', 150, 50);
+    const out = join(dir, 'grid-out.json');
+    const lines: string[] = [];
+    await run(['predict', '--input', input, '--out', out, '--model', MODEL, '--samples', '2', '--steps', '12', '--grid', 'linear'], (l) => lines.push(l));
+    const o = JSON.parse(readFileSync(out, 'utf8'));
+    expect([o.sampler, o.steps, o.grid]).toEqual(['ddim', 12, 'linear']);
+    expect(o.windows[0].samples.length).toBe(2);
+    expect(lines.join('\n')).toMatch(/12 ddim steps, linear grid/);
+    // without --grid: the manifest's (absent here: uniform)
+    await run(['predict', '--input', input, '--out', out, '--model', MODEL, '--samples', '1', '--steps', '10'], quiet);
+    expect(JSON.parse(readFileSync(out, 'utf8')).grid).toBe('uniform');
+    // a manifest whose default is the linear grid with 12 steps
+    const lin = join(dir, 'tiny-linear.json');
+    writeFileSync(lin, JSON.stringify({ ...JSON.parse(readFileSync(MODEL, 'utf8')), default_grid: 'linear', default_steps: 12 }));
+    copyFileSync(join(FIXTURES, man.onnx), join(dir, man.onnx));
+    await run(['predict', '--input', input, '--out', out, '--model', lin, '--samples', '1'], quiet);
+    const d = JSON.parse(readFileSync(out, 'utf8'));
+    expect([d.steps, d.grid]).toEqual([12, 'linear']);
+    // the linear grid at 12 steps is not the uniform grid at 10 (a different sampling)
+    await run(['predict', '--input', input, '--out', out, '--model', lin, '--samples', '1', '--steps', '10'], quiet);
+    const l10 = JSON.parse(readFileSync(out, 'utf8'));
+    await run(['predict', '--input', input, '--out', out, '--model', lin, '--samples', '1', '--steps', '10', '--grid', 'uniform'], quiet);
+    const u10 = JSON.parse(readFileSync(out, 'utf8'));
+    expect([l10.grid, u10.grid]).toEqual(['linear', 'uniform']);
+    expect(l10.windows[0].samples[0][124]).not.toEqual(u10.windows[0].samples[0][124]);
+    // its default 12 steps do not fit --grid uniform: the error says where the 12 came from
+    await expect(run(['predict', '--input', input, '--out', out, '--model', lin, '--grid', 'uniform'], quiet)).rejects.toThrow(/--steps must divide 1000, got 12 \(the model's default, for its linear grid\): pass --steps/);
+  });
   const bad: [string, string[], RegExp][] = [
     ['short input', ['--input', 'SHORT'], /needs 25/],
     ['unknown part', ['--input', 'LONG', '--mode', 'control', '--parts', 'tail'], /unknown body part "tail"/],
     ['bad steps', ['--input', 'LONG', '--steps', '7'], /must divide 1000/],
+    ['12 steps on the uniform grid', ['--input', 'LONG', '--steps', '12', '--grid', 'uniform'], /--steps must divide 1000, got 12$/],
+    ['too many steps on the linear grid', ['--input', 'LONG', '--steps', '995', '--grid', 'linear'], /--steps must be in 1\.\.990 for --grid linear, got 995/],
+    ['bad grid', ['--input', 'LONG', '--grid', 'cubic'], /--grid must be one of uniform, quadratic, linear, got "cubic"/],
     ['missing file', ['--input', '/nope.json'], /not found/],
     ['switch without target', ['--input', 'LONG', '--mode', 'switch'], /needs --target/],
     ['bad option', ['--input', 'LONG', '--frobnicate', '1'], /unknown option --frobnicate/],
@@ -93,5 +125,15 @@ describe('cli predict', () => {
     const r = spawnSync(join('node_modules', '.bin', 'tsx'), ['src/cli/main.ts', 'predict', '--input', '/nope.bvh', '--out', join(dir, 'x.json'), '--model', MODEL], { encoding: 'utf8' });
     expect(r.status).toBe(1);
     expect(r.stderr.trim().split('\n')).toEqual(['error: input not found: /nope.bvh']);
+  });
+  it.each([
+    [['--steps', '12', '--grid', 'uniform'], 'error: --steps must divide 1000, got 12'],
+    [['--grid', 'trailing'], 'error: --grid must be one of uniform, quadratic, linear, got "trailing"'],
+  ])('exits with code 1 and one line for a step count or grid that does not fit: %j', (args, line) => {
+    const input = writeJson('exit.json', 150, 50);
+    const r = spawnSync(join('node_modules', '.bin', 'tsx'), ['src/cli/main.ts', 'predict', '--input', input, '--out', join(dir, 'x.json'), '--model', MODEL, ...args], { encoding: 'utf8' });
+    expect(r.status).toBe(1);
+    expect(r.stderr.trim().split('\n')).toEqual([line]);
+    expect(existsSync(join(dir, 'x.json'))).toBe(false);
   });
 });

@@ -1,6 +1,6 @@
 /** Step counts per time grid (src/grid.ts): what the manifest check, the CLI and the UI accept. */
 import { describe, expect, it } from 'vitest';
-import { FREE_GRID_STEPS, gridStepsError, gridSuffix, isGrid, maxGridSteps, nearestStep, stepChoices } from '../../src/grid';
+import { FREE_GRID_STEPS, gridStepsError, gridSuffix, isGrid, maxGridSteps, nearestStep, snapSteps, stepChoices } from '../../src/grid';
 import { timeGrid, validStepCounts } from '../../src/schedule';
 
 describe('grid step counts', () => {
@@ -36,6 +36,16 @@ describe('grid step counts', () => {
     expect(nearestStep(20, u)).toBe(20);
     expect(nearestStep(125, stepChoices('linear'))).toBe(100);
     expect(nearestStep(1, stepChoices('linear'))).toBe(4);
+  });
+  it('keeps the step count across a grid change when the new grid offers it, else snaps to the nearest', () => {
+    expect(snapSteps(12, 'uniform')).toBe(10); // the H36M default (linear, 12) -> uniform
+    expect(snapSteps(12, 'quadratic')).toBe(12);
+    expect(snapSteps(20, 'linear')).toBe(20);
+    expect(snapSteps(500, 'linear')).toBe(100);
+    expect(snapSteps(2, 'linear')).toBe(4);
+    expect(snapSteps(15, 'uniform')).toBe(10);
+    expect(snapSteps(25, 'uniform')).toBe(25);
+    for (const g of ['uniform', 'linear', 'quadratic'] as const) for (const n of [1, 3, 7, 12, 99, 333, 999]) expect(stepChoices(g)).toContain(snapSteps(n, g));
   });
   it('names the grid in status lines only when it is not the reference one', () => {
     expect(gridSuffix('uniform')).toBe('');
