@@ -4,10 +4,17 @@
  * bad files and bad models. One browser profile for the file, in order.
  */
 import assert from 'node:assert/strict';
-import { join } from 'node:path';
+import { readFileSync } from 'node:fs';
+import { dirname, join, resolve } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import { after, before, test } from 'node:test';
 import { MALFORMED_BVH, syntheticBvh, unmappableBvh } from './bvh-fixture.mjs';
 import { SHOTS, appUrl, byTest, launch, pngStats, setField, waitStatus } from './lib.mjs';
+
+const ROOT = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
+const INDEX = JSON.parse(readFileSync(join(ROOT, 'public/models/index.json'), 'utf8'));
+const MANIFEST = JSON.parse(readFileSync(join(ROOT, 'public/models', (INDEX.models.find((m) => m.default) ?? INDEX.models[0]).manifest), 'utf8'));
+const GRID = MANIFEST.default_grid ?? 'uniform';
 
 let app;
 let page;
@@ -51,6 +58,27 @@ test('first load: download progress, model ready, cross-origin isolated', async 
   assert.match(info.backend, /WebAssembly, \d+ thread/);
   assert.ok(info.mark > 0, 'performance mark model-loaded');
   assert.ok(info.progressHidden, 'progress hidden once ready');
+  // the settings are the default model's: its time grid and step count, each marked as the default
+  const sel = await page.evaluate(() => {
+    const pick = (id) => {
+      const el = document.querySelector(`[data-testid="${id}"]`);
+      return { value: el.value, label: el.selectedOptions[0]?.textContent, options: [...el.options].map((o) => o.value), disabled: el.disabled };
+    };
+    return { grid: pick('grid'), steps: pick('steps'), sampler: pick('sampler') };
+  });
+  console.log(`  defaults of ${MANIFEST.id}: grid "${sel.grid.label}", steps "${sel.steps.label}" (of ${sel.steps.options.join(', ')}), sampler ${sel.sampler.value}`);
+  assert.equal(sel.grid.value, GRID);
+  assert.equal(sel.steps.value, String(MANIFEST.default_steps));
+  assert.match(sel.grid.label, /\(default\)$/);
+  assert.match(sel.steps.label, /\(default\)$/);
+  assert.equal(sel.sampler.value, MANIFEST.default_sampler);
+  assert.deepEqual(sel.grid.options, ['uniform', 'linear', 'quadratic']);
+  assert.equal(sel.grid.disabled, false);
+  if (GRID === 'linear') {
+    // the H36M default: 12 steps on the linear grid, which the uniform grid (divisors of 1000) could not offer
+    assert.equal(MANIFEST.default_steps, 12);
+    assert.deepEqual(sel.steps.options.map(Number), [4, 5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 100]);
+  }
 });
 
 /** Longest gap between animation frames and the long tasks over `ms` (a baseline when idle). */
@@ -112,6 +140,10 @@ test('predict with the defaults: K samples drawn, main thread stays responsive',
   assert.ok(r.finite, 'finite positions');
   assert.ok(r.spread > 1e-3, 'samples differ');
   assert.ok(r.nav > 0);
+  assert.equal(r.last.grid, GRID);
+  const note = await page.locator(byTest('predict-note')).textContent();
+  if (GRID !== 'uniform') assert.match(note, new RegExp(`× ${steps} [A-Z+]+ steps, ${GRID} grid, in `));
+  else assert.doesNotMatch(note, /grid/);
   // the app's own main-thread work stays under 50 ms; the gaps above also include the
   // browser's compositing and a CPU shared with the worker (and here, other jobs)
   assert.ok(busy.work.message < 50 && busy.work.frame < 50, `app work on the main thread: ${JSON.stringify(busy.work)}`);
@@ -135,9 +167,19 @@ test('the canvas shows the skeletons (screenshot is not blank)', async () => {
 
 test('cancel stops sampling and keeps the previous samples', async () => {
   const before = await fingerprint();
+  // 500 steps exist on the uniform grid only; a step count the new grid does not offer snaps to the nearest it does
+  await setField(page, 'grid', 'uniform');
+  await page.waitForFunction(() => document.querySelector('[data-testid="grid"]').value === 'uniform');
+  const snapped = await page.locator(byTest('steps')).inputValue();
+  const stepOpts = await page.locator(`${byTest('steps')} option`).evaluateAll((os) => os.map((o) => Number(o.value)));
+  console.log(`  grid -> uniform: ${MANIFEST.default_steps} steps -> ${snapped}; steps offered ${stepOpts.join(', ')}`);
+  assert.ok(stepOpts.every((n) => 1000 % n === 0) && stepOpts.includes(500), 'uniform: divisors of 1000');
+  assert.ok(stepOpts.includes(Number(snapped)));
+  if (GRID === 'linear') assert.equal(snapped, '10'); // 12 -> nearest divisor of 1000
   await setField(page, 'steps', 500);
   await page.click(byTest('predict'));
   await waitStatus(page, 'sampling', 10_000);
+  assert.equal(await page.locator(byTest('grid')).isDisabled(), true, 'the grid is fixed while sampling');
   await page.waitForFunction(() => /step ([3-9]|\d\d)/.test(document.querySelector('[data-testid="progress"]').textContent), null, { timeout: 60_000 });
   const t0 = Date.now();
   await page.click(byTest('cancel'));
@@ -148,6 +190,9 @@ test('cancel stops sampling and keeps the previous samples', async () => {
   assert.equal(status, 'done');
   assert.equal(await fingerprint(), before);
   assert.match(note, /Cancelled/);
+  // back to the default grid: 500 is not offered there (linear: up to 100), so it snaps
+  await setField(page, 'grid', GRID);
+  if (GRID !== 'uniform') assert.equal(await page.locator(byTest('steps')).inputValue(), '100');
   await setField(page, 'steps', 20);
 });
 

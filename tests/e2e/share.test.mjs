@@ -23,6 +23,7 @@ const bytesLib = await tsImport(join(ROOT, 'src/share/bytes.ts'), import.meta.ur
 const INDEX = JSON.parse(readFileSync(join(ROOT, 'public/models/index.json'), 'utf8'));
 const DEFAULT = INDEX.models.find((m) => m.default) ?? INDEX.models[0];
 const MANIFEST = JSON.parse(readFileSync(join(ROOT, 'public/models', DEFAULT.manifest), 'utf8'));
+const GRID = MANIFEST.default_grid ?? 'uniform'; // the links below are made with the default grid
 
 const STEPS = 20;
 let app, page; // the browser that makes the links
@@ -92,6 +93,7 @@ test('share: links for K=1 and K=10, sizes', async () => {
   assert.equal(view.samples, 10);
   assert.equal(view.steps, STEPS);
   assert.equal(view.mode, 'predict');
+  assert.equal(view.grid ?? 'uniform', GRID, 'the link carries the grid it was sampled on');
   Object.assign(made, {
     url: ten.url,
     samples: await samplesOf(page),
@@ -114,7 +116,11 @@ test('share: the link opens the same samples in a new browser, without running t
   assert.equal(await waitStatus(p, ['done', 'error']), 'done');
   const r = await p.evaluate(() => {
     const h = window.__humanmac;
-    return { origin: h.origin, marks: h.marks, last: h.lastPrediction, obs: Array.from(h.observation), shared: h.share.shared, linkError: h.errors.link, mode: document.querySelector('[data-testid="mode"]').value, info: document.querySelector('[data-testid="shared-info"]').textContent };
+    return {
+      origin: h.origin, marks: h.marks, last: h.lastPrediction, obs: Array.from(h.observation), shared: h.share.shared, linkError: h.errors.link,
+      mode: document.querySelector('[data-testid="mode"]').value, grid: document.querySelector('[data-testid="grid"]').value, steps: document.querySelector('[data-testid="steps"]').value,
+      info: document.querySelector('[data-testid="shared-info"]').textContent,
+    };
   });
   const got = await samplesOf(p);
   const err = maxJointDistance(got, made.samples);
@@ -126,9 +132,15 @@ test('share: the link opens the same samples in a new browser, without running t
   assert.equal(r.linkError, null);
   assert.ok(err < 1e-3, `samples differ by ${(err * 1000).toFixed(3)} mm`);
   assert.ok(obsErr < 1e-4);
-  for (const k of ['mode', 'K', 'steps', 'sampler', 'seed']) assert.equal(r.last[k], made.prediction[k], k);
+  for (const k of ['mode', 'K', 'steps', 'sampler', 'grid', 'seed']) assert.equal(r.last[k], made.prediction[k], k);
   assert.equal(r.mode, 'predict');
   assert.match(r.info, /10 samples/);
+  // the grid it was sampled on comes back, in the settings and in the text
+  assert.equal(made.prediction.grid, GRID);
+  assert.equal(r.shared.grid, GRID);
+  assert.equal(r.grid, GRID);
+  assert.equal(r.steps, String(STEPS));
+  if (GRID !== 'uniform') assert.match(r.info, new RegExp(`${STEPS} [A-Z+]+ steps, ${GRID} grid, seed`));
   assert.deepEqual(fresh.errors, []);
   await p.screenshot({ path: join(SHOTS, 'shared-view.png') });
 });
@@ -144,7 +156,7 @@ test('share: Re-sample reruns the model with the link\'s seed, steps and sampler
   const vsOriginal = maxJointDistance(again, made.samples);
   console.log(`  re-sample (${r.last.K} x ${r.last.steps} ${r.last.sampler}, seed ${r.last.seed}): ${(vsLink * 1000).toFixed(3)} mm from the link's samples, ${(vsOriginal * 1000).toFixed(4)} mm from the originals`);
   assert.equal(r.origin, 'model');
-  for (const k of ['mode', 'K', 'steps', 'sampler', 'seed']) assert.equal(r.last[k], made.prediction[k], k);
+  for (const k of ['mode', 'K', 'steps', 'sampler', 'grid', 'seed']) assert.equal(r.last[k], made.prediction[k], k);
   assert.ok(vsLink < 1e-3, `re-sampled ${(vsLink * 1000).toFixed(3)} mm from the link's samples`);
   assert.ok(vsOriginal < 1e-3);
 });
@@ -153,6 +165,15 @@ test('share: Re-sample reruns the model with the link\'s seed, steps and sampler
 function withVersion(payload, v) {
   const { bytes } = bytesLib.fromBase64Url(payload);
   bytes[0] = v;
+  codec.sealEnvelope(bytes);
+  return bytesLib.toBase64Url(bytes);
+}
+
+/** A payload whose sampler byte has `grid` in its high nibble (no such grid for 15). */
+function withGridIndex(payload, grid) {
+  const { bytes } = bytesLib.fromBase64Url(payload);
+  const at = 10 + bytes[9] + 32 + 1; // after the model id, its sha256 and the mode byte
+  bytes[at] = (bytes[at] & 15) | (grid << 4);
   codec.sealEnvelope(bytes);
   return bytesLib.toBase64Url(bytes);
 }
@@ -186,6 +207,7 @@ test('share: broken, foreign and newer links show a message; the app stays usabl
     ['another model', codec.encodeShare({ ...view, modelId: other.id }, other), /other-model.*does not have/i],
     ['another build', codec.encodeShare({ ...view, modelSha256: build.sha256 }, build), /different build/i],
     ['a newer format', withVersion(payload, codec.SHARE_FORMAT + 1), /newer version/i],
+    ['an unknown time grid', withGridIndex(payload, 15), /unknown time grid #15; this app knows uniform, quadratic, linear/],
     ['markup in the model id', withModelId(payload, '<img src=x onerror="window.__pwned=1">'), /impossible model id|<img src=x/],
   ];
   for (const [what, bad, re] of cases) {
@@ -234,6 +256,7 @@ test('export: JSON in the CLI format and a BVH that reads back to the shown posi
   for (const k of ['model', 'fps', 't_his', 't_pred', 'joints', 'parents', 'windows']) assert.ok(k in json, `field ${k}`);
   assert.equal(json.model, m.id);
   assert.equal(json.fps, m.fps);
+  assert.deepEqual([json.steps, json.grid], [STEPS, GRID]);
   assert.deepEqual(json.joints, m.joints);
   assert.equal(json.windows.length, 1);
   const w = json.windows[0];
@@ -293,6 +316,9 @@ test('teaching view: predict mode, slider over the steps, the branches and spect
   assert.equal(t.steps, STEPS);
   assert.equal(t.mode, 'predict');
   assert.equal(await page.locator(byTest('teach-step')).getAttribute('max'), String(STEPS - 1));
+  const status = await page.locator(byTest('teach-status')).textContent();
+  if (GRID !== 'uniform') assert.match(status, new RegExp(`^One [A-Z+]+ run on the ${GRID} time grid of sample #1`));
+  else assert.doesNotMatch(status, /grid/);
   const at = async (i) => {
     await page.locator(byTest('teach-step')).fill(String(i));
     await page.waitForFunction((i) => window.__humanmac.teach.step === i, i);
