@@ -22,7 +22,7 @@ import torch
 
 from .config import DATASETS, get_preset
 from .data import DataError, load_protocol
-from .diffusion import GRIDS
+from .diffusion import GRIDS, time_grid
 from .metrics import summarize, window_metrics
 from .predict import predict_windows
 
@@ -69,7 +69,11 @@ def evaluate(args) -> dict:
         preset = get_preset(man.get("training", {}).get("preset") or f"{args.dataset}-web")
         steps = args.steps or man.get("default_steps", preset.default_steps)
         args.sampler = args.sampler or man.get("default_sampler", "ddim")
-        args.grid = args.grid or man.get("default_grid", "uniform")
+        args.grid = args.grid or (man.get("default_grid", "uniform") if man else preset.default_grid)
+        try:
+            time_grid(steps, preset.noise_steps, args.grid)
+        except ValueError as e:
+            raise SystemExit(f"error: --steps {steps} on the {args.grid} grid: {e}")
         net = OrtNet(model, args.threads)
         samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                   sampler=args.sampler, batch_windows=args.batch_windows,

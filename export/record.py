@@ -49,13 +49,29 @@ def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
         "loss_curve": [[r["it"], round(r["loss"], 5)] for r in loss[::every]] + [[last["it"], round(last["loss"], 5)]],
         "learning_curve": [{k: c[k] for k in ("it", "ADE", "FDE", "windows", "K", "steps")} for c in curve],
         "notes": notes,
+        **_continued(cfg),
     }
+
+
+def _continued(cfg: dict) -> dict:
+    """A continued run (train.init_from): the parent's preset, its iterations and hours, and the
+    schedule it followed (milestones and warm-up of this run's config count from `restart`)."""
+    init = cfg.get("init_from")
+    if not init:
+        return {}
+    name = init.get("preset") if isinstance(init.get("preset"), str) else init.get("preset", {}).get("name")
+    return {"continued_from": {"preset": name, "iterations": init["it"], "wall_clock_hours": init["wall_h"],
+                               "config": _train_config(name, {"preset": init.get("preset") or {}})}}
 
 
 def markdown(rec: dict) -> str:
     lines = [f"# Training record: {rec['preset']}", "",
              f"- iterations: {rec['iterations']}, wall clock: {rec['wall_clock_hours']} h on {rec['hardware']}",
              f"- parameters: {rec['params']}; model: {json.dumps(rec['model'])}",
+             *([f"- iterations 0-{rec['continued_from']['iterations']}: the run of preset "
+                f"{rec['continued_from']['preset']} ({rec['continued_from']['wall_clock_hours']} h), schedule "
+                f"{json.dumps(rec['continued_from']['config'])}; then this preset's schedule, whose warm-up and "
+                f"milestones count from iteration {rec['config'].get('restart')}"] if rec.get("continued_from") else []),
              f"- optimiser and schedule: {json.dumps(rec['config'])}",
              f"- final training loss (mean of the last 10 log points): {rec['final_loss']}", ""]
     if rec["notes"]:

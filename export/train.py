@@ -62,6 +62,37 @@ def curve_point(ema: torch.nn.Module, preset: Preset, proto: Protocol) -> dict:
             "windows": len(sub.windows), "K": tc.eval_samples, "steps": tc.eval_steps}
 
 
+def init_continued(ck: Path, parent: Path, preset: Preset, params: int) -> None:
+    """Start a continued run (train.init_from) in `ck` from the parent run's folder: its
+    checkpoint (weights, EMA, Adam state, iteration, wall clock) becomes this run's
+    last.pt, its log up to that iteration becomes this run's log (so the record has the
+    whole learning curve), and config.json notes the parent. Only for a fresh `ck`
+    (the caller checks that `ck/last.pt` does not exist yet)."""
+    tc = preset.train
+    for f in ("last.pt", "log.jsonl", "config.json"):
+        if not (parent / f).is_file():
+            raise ValueError(f"--init-from {parent}: no {f} there (it must be a finished {tc.init_from} run's folder)")
+    st = torch.load(parent / "last.pt", weights_only=False)
+    if st.get("preset") != tc.init_from or st["it"] != tc.restart:
+        raise ValueError(f"{parent / 'last.pt'} is {st.get('preset')} at iteration {st['it']}; "
+                         f"{preset.name} needs {tc.init_from} at iteration {tc.restart}")
+    ck.mkdir(parents=True, exist_ok=True)
+    rows = [l for l in (parent / "log.jsonl").read_text().splitlines()
+            if l.strip() and json.loads(l)["it"] <= tc.restart]
+    (ck / "log.jsonl").write_text("".join(r + "\n" for r in rows))
+    (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": params,
+                                                "host": platform.processor() or platform.machine(),
+                                                "threads": torch.get_num_threads(),
+                                                "init_from": {"dir": str(parent), "preset": tc.init_from,
+                                                              "it": st["it"], "wall_h": round(st["wall"] / 3600, 4)}},
+                                               indent=1))
+    st["preset"] = preset.name
+    tmp = ck / "last.pt.tmp"
+    torch.save(st, tmp)
+    os.replace(tmp, ck / "last.pt")          # last: a kill before this leaves the folder fresh
+    print(f"continuing {tc.init_from} from {parent / 'last.pt'} at iteration {st['it']}", flush=True)
+
+
 def build(preset: Preset) -> TransLinear:
     return TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
 
@@ -76,6 +107,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--bf16", choices=["on", "off", "preset"], default="preset")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--compile", action="store_true",
+                    help="torch.compile the training forward (measured +10-14%% it/s here, about 40 s to compile)")
     ap.add_argument("--init-from", default=None,
                     help="a continued preset (train.init_from): the parent run's checkpoint folder")
     args = ap.parse_args(argv)
@@ -98,6 +131,9 @@ def main(argv=None) -> int:
         print(f"error: {preset.name} continues {tc.init_from}: give its checkpoint folder with --init-from",
               file=sys.stderr)
         return 2
+    if args.init_from and not tc.init_from:
+        print(f"error: --init-from is for continued presets; {preset.name} starts from scratch", file=sys.stderr)
+        return 2
     ck.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.seed)
 
@@ -109,26 +145,11 @@ def main(argv=None) -> int:
     it, wall = 0, 0.0
     state_path = ck / "last.pt"
     if tc.init_from and not state_path.exists():
-        parent = Path(args.init_from)
-        st = torch.load(parent / "last.pt", weights_only=False)
-        if st.get("preset") != tc.init_from or st["it"] != tc.restart:
-            print(f"error: {parent / 'last.pt'} is {st.get('preset')} at iteration {st['it']}; "
-                  f"{preset.name} needs {tc.init_from} at iteration {tc.restart}", file=sys.stderr)
+        try:
+            init_continued(ck, Path(args.init_from), preset, count_parameters(model))
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
             return 2
-        # the parent's log (up to the checkpoint) so the record has the whole learning curve
-        rows = [l for l in (parent / "log.jsonl").read_text().splitlines()
-                if l.strip() and json.loads(l)["it"] <= tc.restart]
-        (ck / "log.jsonl").write_text("".join(r + "\n" for r in rows))
-        parent_cfg = json.loads((parent / "config.json").read_text())
-        (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": count_parameters(model),
-                                                    "host": platform.processor() or platform.machine(),
-                                                    "threads": torch.get_num_threads(),
-                                                    "init_from": {"dir": str(parent), "it": st["it"],
-                                                                  "wall_h": round(st["wall"] / 3600, 4),
-                                                                  "preset": parent_cfg["preset"]}}, indent=1))
-        st["preset"] = preset.name
-        torch.save(st, state_path)
-        print(f"continuing {tc.init_from} from {parent / 'last.pt'} at iteration {st['it']}", flush=True)
     if state_path.exists():
         st = torch.load(state_path, weights_only=False)
         model.load_state_dict(st["model"]); ema.load_state_dict(st["ema"]); opt.load_state_dict(st["opt"])
@@ -157,6 +178,7 @@ def main(argv=None) -> int:
     t_start = time.time()
     t_last, it_last, losses = time.time(), it, []
     model.train()
+    fwd = torch.compile(model) if args.compile else model
     while it < tc.iterations and not stop["now"]:
         if args.minutes and time.time() - t_start > args.minutes * 60:
             break
@@ -170,7 +192,7 @@ def main(argv=None) -> int:
         eps = torch.randn_like(y0)
         y_t = q_sample(y0, t, ab, eps)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
-            eps_hat = model(y_t, t, cond, cond_mask)
+            eps_hat = fwd(y_t, t, cond, cond_mask)
         loss = F.mse_loss(eps_hat.float(), eps)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -192,7 +214,7 @@ def main(argv=None) -> int:
                   f"ETA {eta / 3600:.1f} h", flush=True)
         if it % tc.ckpt_every == 0:
             save()
-        if it % tc.eval_every == 0:
+        if it % tc.eval_every == 0 or it == tc.iterations:   # and a last point at the end
             t0 = time.time()
             pt = curve_point(ema, preset, proto)
             model.train()

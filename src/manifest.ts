@@ -16,6 +16,7 @@ export interface Skeleton {
 
 export interface MetricRow {
   sampler: string;
+  grid?: string;
   steps: number;
   samples: number;
   windows: number;
@@ -101,8 +102,9 @@ export function parseManifest(raw: unknown, source = 'manifest'): Manifest {
   if (!sch || sch.kind !== 'cosine' || typeof sch.s !== 'number') fail('field "schedule" must be {"kind": "cosine", "s": number}');
   if (m.default_grid !== undefined && !isGrid(m.default_grid)) fail(`field "default_grid" must be one of ${GRIDS.join(', ')}, got ${JSON.stringify(m.default_grid)}`);
   const grid = (m.default_grid ?? 'uniform') as GridKind;
+  if (!isInt(m.noise_steps) || (m.noise_steps as number) < 2) fail('field "noise_steps" must be an integer >= 2');
   if (grid === 'uniform') {
-    if ((m.default_steps as number) < 1 || (m.noise_steps as number) % (m.default_steps as number) !== 0) fail('field "default_steps" must divide noise_steps (default_grid uniform)');
+    if (gridStepsError(m.default_steps as number, m.noise_steps as number, grid)) fail('field "default_steps" must divide noise_steps and be below it (default_grid uniform)');
   } else if (gridStepsError(m.default_steps as number, m.noise_steps as number, grid)) {
     fail(`field "default_steps" must be in 1..${maxGridSteps(m.noise_steps as number, grid)} for default_grid ${grid}`);
   }

@@ -13,7 +13,7 @@
  *   10   n     model id, ASCII [A-Za-z0-9][A-Za-z0-9._-]*
  *   10+n 32    model sha256
  *   ...        varints and bytes: mode u8, sampler u8 (low nibble: sampler;
- *              high nibble: time grid, its index in GRIDS, 0 = uniform, which
+ *              high nibble: time grid, its code in SHARE_GRID_CODES (0 = uniform, 1 quadratic, 2 linear), which
  *              every link made before grids existed has), steps, seed u32, K,
  *              t_his, joints, n_pre, t_pred (checked against the manifest),
  *              flags u8 (1 switchFrames, 2 target, 4 parts, 8 reference),
@@ -32,7 +32,13 @@
 import { dctInverse, makeDct, type Dct } from '../dct';
 import { gridStepsError, maxGridSteps } from '../grid';
 import type { Manifest } from '../manifest';
-import { type GridKind, GRIDS } from '../schedule';
+import type { GridKind } from '../schedule';
+
+/**
+ * The time grid's wire code (the high nibble of the sampler byte), frozen: links already
+ * out there use these numbers, so a new grid is appended, never inserted.
+ */
+export const SHARE_GRID_CODES: readonly GridKind[] = Object.freeze(['uniform', 'quadratic', 'linear'] as GridKind[]);
 import { ByteReader, ByteWriter, crc32, crc8, fromBase64Url, toBase64Url } from './bytes';
 import { ShareError } from './error';
 import { chooseStep, Q_CODE_MAX, Q_PER_METRE } from './quant';
@@ -218,11 +224,11 @@ export function encodeShare(view: SharedView, manifest: Manifest): string {
   if (mode < 0) invalid(`mode must be one of ${MODES.join(', ')}`);
   const sampler = SAMPLERS.indexOf(view.sampler);
   if (sampler < 0) invalid(`sampler must be one of ${SAMPLERS.join(', ')}`);
-  const grid = GRIDS.indexOf(view.grid ?? 'uniform');
-  if (grid < 0 || grid > 15) invalid(`grid must be one of ${GRIDS.join(', ')}`);
+  const grid = SHARE_GRID_CODES.indexOf(view.grid ?? 'uniform');
+  if (grid < 0) invalid(`grid must be one of ${SHARE_GRID_CODES.join(', ')}`);
   const T = manifest.noise_steps;
-  if (gridStepsError(view.steps, T, GRIDS[grid])) {
-    invalid(GRIDS[grid] === 'uniform' ? `steps must divide ${T} and be below it, got ${view.steps}` : `steps must be 1..${maxGridSteps(T, GRIDS[grid])} on the ${GRIDS[grid]} grid, got ${view.steps}`);
+  if (gridStepsError(view.steps, T, SHARE_GRID_CODES[grid])) {
+    invalid(SHARE_GRID_CODES[grid] === 'uniform' ? `steps must divide ${T} and be below it, got ${view.steps}` : `steps must be 1..${maxGridSteps(T, SHARE_GRID_CODES[grid])} on the ${SHARE_GRID_CODES[grid]} grid, got ${view.steps}`);
   }
   if (!Number.isInteger(view.seed) || view.seed < 0 || view.seed > 0xffffffff) invalid(`seed must be an unsigned 32-bit integer, got ${view.seed}`);
   const K = view.samples;
@@ -478,7 +484,7 @@ function decodeOpened(o: Opened, manifests: ManifestSource): SharedView {
   const mode = MODES[r.u8()] ?? bad('unknown mode');
   const sg = r.u8();
   const sampler = SAMPLERS[sg & 15] ?? bad('unknown sampler');
-  const grid = GRIDS[sg >> 4] ?? bad(`unknown time grid #${sg >> 4}; this app knows ${GRIDS.join(', ')}`);
+  const grid = SHARE_GRID_CODES[sg >> 4] ?? bad(`unknown time grid #${sg >> 4}; this app knows ${SHARE_GRID_CODES.join(', ')} (a newer version of the app may know it)`);
   const steps = r.uvar();
   const T = m.noise_steps;
   if (gridStepsError(steps, T, grid)) {

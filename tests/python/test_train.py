@@ -30,3 +30,51 @@ def test_continued_schedule_counts_from_its_restart():
 def test_continued_run_needs_its_parent(tmp_path, capsys):
     assert train_main(["--preset", "h36m-web-2", "--ckpt-dir", str(tmp_path / "run"), "--data", str(tmp_path)]) == 2
     assert "--init-from" in capsys.readouterr().err
+
+
+def _fake_parent(folder, it=23_000, preset="h36m-web"):
+    folder.mkdir()
+    torch.save({"preset": preset, "it": it, "wall": 7200.0, "model": {"w": torch.ones(2)}}, folder / "last.pt")
+    rows = [{"it": 50, "loss": 0.5, "lr": 1e-3, "it_s": 8.0, "wall_h": 0.01},
+            {"it": 22_000, "ADE": 0.49, "FDE": 0.65, "windows": 50, "K": 10, "steps": 20, "kind": "curve"},
+            {"it": 23_000, "loss": 0.04, "lr": 6e-5, "it_s": 8.0, "wall_h": 2.0},
+            {"it": 23_050, "loss": 0.05, "lr": 1e-4, "it_s": 8.0, "wall_h": 2.01}]   # logged after the checkpoint
+    (folder / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (folder / "config.json").write_text(json.dumps({"preset": {"name": preset}}))
+
+
+def test_init_continued_takes_the_parents_state_log_and_notes_it(tmp_path):
+    from export.record import record
+    from export.train import init_continued
+    parent, run = tmp_path / "parent", tmp_path / "run"
+    _fake_parent(parent)
+    init_continued(run, parent, get_preset("h36m-web-2"), params=123)
+    st = torch.load(run / "last.pt", weights_only=False)
+    assert st["preset"] == "h36m-web-2" and st["it"] == 23_000 and torch.equal(st["model"]["w"], torch.ones(2))
+    logged = [json.loads(l)["it"] for l in (run / "log.jsonl").read_text().splitlines()]
+    assert logged == [50, 22_000, 23_000]                                       # nothing past the checkpoint
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["init_from"]["preset"] == "h36m-web" and cfg["init_from"]["wall_h"] == 2.0 and cfg["params"] == 123
+    rec = record(run, "h36m-web-2")
+    assert rec["iterations"] == 23_000 and rec["learning_curve"][0]["it"] == 22_000
+    assert rec["continued_from"]["preset"] == "h36m-web" and rec["continued_from"]["iterations"] == 23_000
+    assert list(rec["continued_from"]["config"]["milestones"]) == [16, 19, 21, 22]    # the parent's schedule, not ours
+    assert not (run / "last.pt.tmp").exists()
+
+
+@pytest.mark.parametrize("what, match", [("it", "at iteration 22000"), ("preset", "is h36m-web-long"),
+                                         ("missing", "no log.jsonl")])
+def test_init_continued_refuses_a_wrong_parent(tmp_path, what, match):
+    from export.train import init_continued
+    parent = tmp_path / "parent"
+    _fake_parent(parent, it=22_000 if what == "it" else 23_000, preset="h36m-web-long" if what == "preset" else "h36m-web")
+    if what == "missing":
+        (parent / "log.jsonl").unlink()
+    with pytest.raises(ValueError, match=match):
+        init_continued(tmp_path / "run", parent, get_preset("h36m-web-2"), params=1)
+    assert not (tmp_path / "run" / "last.pt").exists()
+
+
+def test_init_from_is_refused_for_a_preset_that_starts_from_scratch(tmp_path, capsys):
+    assert train_main(["--preset", "h36m-web", "--ckpt-dir", str(tmp_path / "run"), "--init-from", str(tmp_path)]) == 2
+    assert "starts from scratch" in capsys.readouterr().err

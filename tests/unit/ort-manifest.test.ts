@@ -78,6 +78,8 @@ describe('parseManifest', () => {
     ['grid type', (m) => { m.default_grid = 1; }, /default_grid/],
     ['non-divisor steps, uniform grid', (m) => { m.default_steps = 12; m.default_grid = 'uniform'; }, /"default_steps" must divide noise_steps/],
     ['non-divisor steps, no grid', (m) => { m.default_steps = 12; delete m.default_grid; }, /"default_steps" must divide noise_steps/],
+    ['all the steps, uniform grid', (m) => { m.default_steps = 1000; m.default_grid = 'uniform'; }, /"default_steps" must divide noise_steps and be below it/],
+    ['no noise steps', (m) => { m.noise_steps = 0; }, /noise_steps/],
     ['zero steps, linear grid', (m) => { m.default_steps = 0; m.default_grid = 'linear'; }, /"default_steps" must be in 1\.\.990 for default_grid linear/],
     ['too many steps, linear grid', (m) => { m.default_steps = 995; m.default_grid = 'linear'; }, /"default_steps" must be in 1\.\.990/],
     ['groups', (m) => { (m.groups as Record<string, number[]>).torso = [99]; }, /groups.torso/],

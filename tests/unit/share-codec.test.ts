@@ -9,7 +9,6 @@ import {
   decodeShare, encodeShare, payloadFromUrl, readShareHeader, sealEnvelope, shareUrl,
   SHARE_FORMAT, SHARE_LIMITS, ShareError, type ShareErrorCode, type SharedView,
 } from '../../src/share/codec';
-import { GRIDS } from '../../src/schedule';
 import { tinyManifest } from './fixtures';
 import { dimsOf, maxAbs, maxDistance, sampleWorld, synthView } from './share-synth';
 
@@ -189,7 +188,7 @@ describe('share codec: round trips', () => {
       const back = decodeShare(s, man);
       expect([back.grid, back.steps, back.sampler]).toEqual([grid, steps, sampler]);
       const f = parseFields(bytesOf(s));
-      expect(f.sampler >> 4).toBe(GRIDS.indexOf(grid));
+      expect(f.sampler >> 4).toBe({ quadratic: 1, linear: 2 }[grid]);   // the frozen wire codes, not GRIDS' order
       expect(f.sampler & 15).toBe(sampler === 'ddim' ? 0 : 1);
       expect(maxDistance(sampleWorld(back, man), sampleWorld({ ...control4, grid, steps, sampler }, man))).toBeLessThanOrEqual(1e-3);
     }
