@@ -142,8 +142,11 @@ def main(argv=None) -> int:
     err = parity(net, out, preset)
     training = json.loads(Path(args.record).read_text()) if args.record else {}
     old = out.with_suffix(".json")
-    metrics = json.loads(old.read_text()).get("metrics", []) if old.exists() else []
-    man = manifest_for(preset, out, count_parameters(net), training, metrics)
+    man = manifest_for(preset, out, count_parameters(net), training, [])
+    # the measured rows stay only if the file is the very one they were measured on
+    prev = json.loads(old.read_text()) if old.exists() else {}
+    if prev.get("sha256") == man["sha256"]:
+        man["metrics"] = prev.get("metrics", [])
     old.write_text(json.dumps(man, indent=1) + "\n")
     print(json.dumps({"onnx": str(out), "bytes": man["bytes"], "sha256": man["sha256"], "parity_max_abs": err}))
     return 0

@@ -284,3 +284,20 @@ def test_shipped_model_index():
         man = MODELS / e["manifest"]
         assert man.is_file(), f"index.json lists {e['manifest']}, which is missing"
         assert json.loads(man.read_text())["id"] == e["id"]
+
+
+def test_reexport_keeps_metrics_only_for_the_same_file(tmp_path):
+    """A manifest's measured rows belong to one ONNX file: a re-export of the same weights keeps
+    them, a manifest written for another file (another sha256) loses them."""
+    from export.onnx_export import main as export_main
+    out = tmp_path / "m.onnx"
+    mpath = out.with_suffix(".json")
+    assert export_main(["--preset", "tiny-test", "--random", "--out", str(out)]) == 0
+    man = json.loads(mpath.read_text())
+    man["metrics"] = [{"sampler": "ddim", "steps": 10, "ADE": 0.1}]
+    mpath.write_text(json.dumps(man))
+    assert export_main(["--preset", "tiny-test", "--random", "--out", str(out)]) == 0   # same weights, same bytes
+    assert json.loads(mpath.read_text())["metrics"] == man["metrics"]
+    mpath.write_text(json.dumps({**man, "sha256": "0" * 64}))                          # rows of another file
+    assert export_main(["--preset", "tiny-test", "--random", "--out", str(out)]) == 0
+    assert json.loads(mpath.read_text())["metrics"] == []
