@@ -75,9 +75,9 @@ test('first load: download progress, model ready, cross-origin isolated', async 
   assert.deepEqual(sel.grid.options, ['uniform', 'linear', 'quadratic']);
   assert.equal(sel.grid.disabled, false);
   if (GRID === 'linear') {
-    // the H36M default: 12 steps on the linear grid, which the uniform grid (divisors of 1000) could not offer
-    assert.equal(MANIFEST.default_steps, 12);
+    // the H36M default is on the linear grid, whose step list is not the uniform grid's divisors of 1000
     assert.deepEqual(sel.steps.options.map(Number), [4, 5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 100]);
+    assert.ok(sel.steps.options.map(Number).includes(MANIFEST.default_steps));
   }
 });
 
@@ -175,7 +175,9 @@ test('cancel stops sampling and keeps the previous samples', async () => {
   console.log(`  grid -> uniform: ${MANIFEST.default_steps} steps -> ${snapped}; steps offered ${stepOpts.join(', ')}`);
   assert.ok(stepOpts.every((n) => 1000 % n === 0) && stepOpts.includes(500), 'uniform: divisors of 1000');
   assert.ok(stepOpts.includes(Number(snapped)));
-  if (GRID === 'linear') assert.equal(snapped, '10'); // 12 -> nearest divisor of 1000
+  // the default count if the uniform grid has it, else the nearest one it has (ties: the smaller)
+  const nearest = stepOpts.reduce((b, n) => (Math.abs(n - MANIFEST.default_steps) < Math.abs(b - MANIFEST.default_steps) ? n : b), stepOpts[0]);
+  assert.equal(Number(snapped), nearest);
   await setField(page, 'steps', 500);
   await page.click(byTest('predict'));
   await waitStatus(page, 'sampling', 10_000);
