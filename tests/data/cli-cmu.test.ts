@@ -22,7 +22,10 @@ describe.skipIf(!files.length)('CLI on CMU BVH files', () => {
   const man = parseManifest(JSON.parse(readFileSync(manPath, 'utf8')));
   it.each(files)('%s: predicts JSON with plausible samples', async (f) => {
     const o = join(out, `${f}.json`);
-    await run(['predict', '--input', join(dir, f), '--out', o, '--samples', '3', '--steps', '10', '--start', '1'], () => undefined);
+    // the reference's uniform grid: on these out-of-distribution clips the H36M default (linear grid)
+    // is less robust (75_02: joints up to 2.6-2.8 m from the root on the linear grid at 8-10 steps vs
+    // 1.6 m on the uniform grid at 10): a known limitation, in the README
+    await run(['predict', '--input', join(dir, f), '--out', o, '--samples', '3', '--steps', '10', '--grid', 'uniform', '--start', '1'], () => undefined);
     const res = JSON.parse(readFileSync(o, 'utf8'));
     const w = res.windows[0];
     expect(w.samples.length).toBe(3);
