@@ -84,8 +84,9 @@ def main(argv=None) -> int:
         vm.update(id=v["id"], onnx=v["onnx"], sha256=v["sha256"], bytes=v["bytes"], dtype=dt, variant_of=man["id"],
                   metrics=[])
         vpath = dst.with_suffix(".json")
-        if vpath.exists():
-            vm["metrics"] = json.loads(vpath.read_text()).get("metrics", [])
+        prev = json.loads(vpath.read_text()) if vpath.exists() else {}
+        if prev.get("sha256") == v["sha256"]:    # rows measured on this very file (else: another model's)
+            vm["metrics"] = prev.get("metrics", [])
         vpath.write_text(json.dumps(vm, indent=1) + "\n")
         print(json.dumps(v))
     man["variants"] = sorted(variants, key=lambda v: v["dtype"])

@@ -62,6 +62,13 @@ def curve_point(ema: torch.nn.Module, preset: Preset, proto: Protocol) -> dict:
             "windows": len(sub.windows), "K": tc.eval_samples, "steps": tc.eval_steps}
 
 
+def write_run_config(ck: Path, preset: Preset, params: int, **extra) -> None:
+    """`ck/config.json`: the preset at the run's first start, the net's size and the host."""
+    (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": params,
+                                                "host": platform.processor() or platform.machine(),
+                                                "threads": torch.get_num_threads(), **extra}, indent=1))
+
+
 def init_continued(ck: Path, parent: Path, preset: Preset, params: int) -> None:
     """Start a continued run (train.init_from) in `ck` from the parent run's folder: its
     checkpoint (weights, EMA, Adam state, iteration, wall clock) becomes this run's
@@ -69,7 +76,7 @@ def init_continued(ck: Path, parent: Path, preset: Preset, params: int) -> None:
     whole learning curve), and config.json notes the parent. Only for a fresh `ck`
     (the caller checks that `ck/last.pt` does not exist yet)."""
     tc = preset.train
-    for f in ("last.pt", "log.jsonl", "config.json"):
+    for f in ("last.pt", "log.jsonl"):
         if not (parent / f).is_file():
             raise ValueError(f"--init-from {parent}: no {f} there (it must be a finished {tc.init_from} run's folder)")
     st = torch.load(parent / "last.pt", weights_only=False)
@@ -80,12 +87,8 @@ def init_continued(ck: Path, parent: Path, preset: Preset, params: int) -> None:
     rows = [l for l in (parent / "log.jsonl").read_text().splitlines()
             if l.strip() and json.loads(l)["it"] <= tc.restart]
     (ck / "log.jsonl").write_text("".join(r + "\n" for r in rows))
-    (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": params,
-                                                "host": platform.processor() or platform.machine(),
-                                                "threads": torch.get_num_threads(),
-                                                "init_from": {"dir": str(parent), "preset": tc.init_from,
-                                                              "it": st["it"], "wall_h": round(st["wall"] / 3600, 4)}},
-                                               indent=1))
+    write_run_config(ck, preset, params, init_from={"dir": str(parent), "preset": tc.init_from, "it": st["it"],
+                                                     "wall_h": round(st["wall"] / 3600, 4)})
     st["preset"] = preset.name
     tmp = ck / "last.pt.tmp"
     torch.save(st, tmp)
@@ -158,9 +161,7 @@ def main(argv=None) -> int:
         torch.set_rng_state(st["torch_rng"])
         print(f"resumed from {state_path} at iteration {it} ({wall / 3600:.2f} h so far)", flush=True)
     else:
-        (ck / "config.json").write_text(json.dumps({"preset": to_dict(preset), "params": count_parameters(model),
-                                                    "host": platform.processor() or platform.machine(),
-                                                    "threads": torch.get_num_threads()}, indent=1))
+        write_run_config(ck, preset, count_parameters(model))
     dct = TorchDCT(cfg.n_frames, cfg.n_pre)
     ab = torch.tensor(cosine_alpha_bar(preset.noise_steps), dtype=torch.float32)
     log = open(ck / "log.jsonl", "a")

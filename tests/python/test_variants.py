@@ -44,3 +44,24 @@ def test_variants_are_smaller_and_close(exported):
     assert np.abs(f16 - ref).max() < 1e-2 * scale           # fp16 weights: ~1e-3 relative
     assert np.abs(f16 - ref).max() > 0                       # and it really changed the weights
     assert np.corrcoef(i8.ravel(), ref.ravel())[0, 1] > 0.99  # int8: coarser, still the same function
+
+
+def test_quantize_keeps_a_variants_rows_only_for_the_same_file(exported, tmp_path):
+    """A variant manifest left by another model must not lend its numbers to the new file."""
+    import json
+    import shutil
+
+    from export.onnx_export import manifest_for
+    from export.quantize import main as quantize_main
+    p, d = exported
+    src = tmp_path / "m.onnx"
+    shutil.copy(d / "m.onnx", src)
+    src.with_suffix(".json").write_text(json.dumps(manifest_for(p, src, 1, {}, [])))
+    stale = {"sha256": "0" * 64, "metrics": [{"sampler": "ddim", "steps": 10, "ADE": 0.1}]}
+    (tmp_path / "m.fp16.json").write_text(json.dumps(stale))
+    assert quantize_main(["--model", str(src), "--dtypes", "fp16"]) == 0
+    assert json.loads((tmp_path / "m.fp16.json").read_text())["metrics"] == []
+    fresh = json.loads((tmp_path / "m.fp16.json").read_text())
+    (tmp_path / "m.fp16.json").write_text(json.dumps({**fresh, "metrics": stale["metrics"]}))
+    assert quantize_main(["--model", str(src), "--dtypes", "fp16"]) == 0          # same file: rows stay
+    assert json.loads((tmp_path / "m.fp16.json").read_text())["metrics"] == stale["metrics"]
