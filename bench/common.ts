@@ -23,9 +23,11 @@ export const CONFIGS: BenchConfig[] = [];
 for (const K of [1, 10, 50]) for (const steps of [100, 20, 10]) CONFIGS.push({ K, steps, sampler: 'ddim' });
 CONFIGS.push({ K: 10, steps: 50, sampler: 'ddim' }, { K: 10, steps: 5, sampler: 'ddim' });
 for (const steps of [20, 10, 5]) CONFIGS.push({ K: 10, steps, sampler: 'dpmpp' });
-// the linear (trailing) grid allows step counts that do not divide T: the H36M default is 12
+// the linear (trailing) grid allows step counts that do not divide T
 for (const steps of [20, 15, 12, 10, 8]) CONFIGS.push({ K: 10, steps, sampler: 'ddim', grid: 'linear' });
 CONFIGS.push({ K: 10, steps: 10, sampler: 'dpmpp', grid: 'linear' });
+// the signal grid (even in sqrt(alpha_bar)), denser at high noise
+for (const steps of [8, 6, 5, 4]) CONFIGS.push({ K: 10, steps, sampler: 'ddim', grid: 'signal' });
 
 export const configKey = (c: BenchConfig) =>
   `${c.K}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}${c.grid && c.grid !== 'uniform' ? c.grid.slice(0, 3) : ''}`;

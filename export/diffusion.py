@@ -26,7 +26,7 @@ def cosine_alpha_bar(T: int = 1000, s: float = 0.008) -> np.ndarray:
     return np.cumprod(1 - beta)
 
 
-GRIDS = ("uniform", "quadratic", "linear")
+GRIDS = ("uniform", "quadratic", "linear", "signal")
 
 
 def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
@@ -38,7 +38,9 @@ def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
     linear: evenly spaced from 0 to the top step 991 ("trailing" spacing: a
     10-step grid runs 991 -> 892 -> ... -> 99 -> 0). quadratic: t grows
     as (k/S)^2 from 0 to the reference's top step 991 (denser at low noise; t=999,
-    where alpha_bar = 2.4e-9, would amplify float32 errors 20000-fold in x0). (A grid uniform in log-SNR
+    where alpha_bar = 2.4e-9, would amplify float32 errors 20000-fold in x0). signal: equal
+    steps in sqrt(alpha_bar) from 1 down to sqrt(alpha_bar[991]) (denser at high noise: 8 steps
+    run 991 -> 912 -> 831 -> ... -> 313 -> 0). (A grid uniform in log-SNR
     was tried and dropped: the clipped cosine schedule's alpha_bar[999] is so
     small that it spends most steps at t > 940.)"""
     if kind == "uniform":
@@ -51,6 +53,13 @@ def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
         p = k ** 2 * top
     elif kind == "linear":
         p = k * top
+    elif kind == "signal":
+        # equal steps in sqrt(alpha_bar), the weight of x0 in x_t: from 1 at t = 0 to
+        # sqrt(alpha_bar[top]); each point is the timestep whose sqrt(alpha_bar) is nearest
+        ab = cosine_alpha_bar(T) if alpha_bar is None else np.asarray(alpha_bar, dtype=np.float64)
+        sab = np.sqrt(ab[: top + 1])
+        levels = 1 - k * (1 - sab[top])
+        p = np.array([np.argmin(np.abs(sab - v)) for v in levels], dtype=np.float64)
     else:
         raise ValueError(f"unknown time grid {kind!r}; valid: {', '.join(GRIDS)}")
     pts = np.round(p).astype(np.int64)

@@ -138,7 +138,7 @@ def main() -> int:
              for s in (100, 50, 20, 10, 5)}
     # the non-uniform grids by kind and step count (the TS timeGrid must build the same ones)
     other = {kind: {str(s): dict(zip(("timesteps", "prev"), (a.tolist() for a in time_grid(s, 1000, kind))))
-                    for s in (5, 8, 10, 12, 15, 20, 100)} for kind in ("linear", "quadratic")}
+                    for s in (1, 2, 5, 6, 8, 10, 12, 15, 20, 100, 500, 990)} for kind in ("linear", "quadratic", "signal")}
     (OUT / "schedule.json").write_text(json.dumps({"alpha_bar": ab.tolist(), "grids": grids, "other_grids": other}))
     net = randomize_(TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels), seed=7, std=0.04)
     onnx_path = OUT / "tiny.onnx"
@@ -157,6 +157,9 @@ def main() -> int:
     run_trace(ort_net, preset, "ddim", "predict", steps=12, K=3, seed=14, grid="linear")
     run_trace(ort_net, preset, "ddim", "switch", steps=12, K=3, seed=15, grid="linear")
     run_trace(ort_net, preset, "dpmpp", "control", steps=12, K=3, seed=16, grid="linear")
+    run_trace(ort_net, preset, "ddim", "predict", steps=6, K=3, seed=17, grid="signal")
+    run_trace(ort_net, preset, "ddim", "control", steps=8, K=3, seed=18, grid="signal")
+    run_trace(ort_net, preset, "dpmpp", "switch", steps=8, K=3, seed=19, grid="signal")
     print(f"wrote fixtures to {OUT}")
     return 0
 

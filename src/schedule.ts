@@ -33,28 +33,44 @@ export function ddimTimesteps(steps: number, T = 1000): TimeGrid {
   return { t, prev: [0, ...t.slice(0, -1)] };
 }
 
-export type GridKind = 'uniform' | 'quadratic' | 'linear';
-export const GRIDS: GridKind[] = ['uniform', 'quadratic', 'linear'];
+export type GridKind = 'uniform' | 'quadratic' | 'linear' | 'signal';
+export const GRIDS: GridKind[] = ['uniform', 'quadratic', 'linear', 'signal'];
 
 /**
  * uniform: the reference's DDIM grid (steps must divide T). linear: evenly spaced
  * from 0 to 991 (trailing: 10 steps run 991 -> 892 -> ... -> 99 -> 0). quadratic: points
  * (k/S)^2 * 991 (the reference's top step), rounded and made strictly increasing (denser at low noise).
+ * signal: equal steps in sqrt(alpha_bar) (the weight of x0 in x_t) from 1 down to sqrt(alpha_bar[991]),
+ * each point the timestep of the cosine schedule whose sqrt(alpha_bar) is nearest (denser at high noise:
+ * 8 steps run 991 -> 912 -> 831 -> ... -> 313 -> 0).
  * Port of export/diffusion.py `time_grid`.
  */
 export function timeGrid(steps: number, T = 1000, kind: GridKind = 'uniform'): TimeGrid {
   if (kind === 'uniform') return ddimTimesteps(steps, T);
-  if (kind !== 'quadratic' && kind !== 'linear') throw new RangeError(`unknown time grid "${kind}"; valid: ${GRIDS.join(', ')}`);
+  if (!(GRIDS as string[]).includes(kind)) throw new RangeError(`unknown time grid "${kind}"; valid: ${GRIDS.join(', ')}`);
   const top = Math.round(0.991 * T);
   if (!Number.isInteger(steps) || steps <= 0 || steps >= top) throw new RangeError(`steps must be in 1..${top - 1}, got ${steps}`);
   const pts: number[] = [];
-  const shape = kind === 'quadratic' ? (k: number) => (k / steps) ** 2 : (k: number) => k / steps;
-  for (let k = 0; k <= steps; k++) pts.push(roundHalfEven(shape(k) * top));
+  if (kind === 'signal') {
+    const ab = cosineAlphaBar(T);
+    const sab = Array.from(ab.subarray(0, top + 1), Math.sqrt);
+    for (let k = 0; k <= steps; k++) pts.push(nearestIndex(sab, 1 - (k / steps) * (1 - sab[top])));
+  } else {
+    const shape = kind === 'quadratic' ? (k: number) => (k / steps) ** 2 : (k: number) => k / steps;
+    for (let k = 0; k <= steps; k++) pts.push(roundHalfEven(shape(k) * top));
+  }
   pts[0] = 0;
   pts[steps] = top;
   for (let i = 1; i < steps; i++) pts[i] = Math.max(pts[i], pts[i - 1] + 1);
   for (let i = steps - 1; i > 0; i--) pts[i] = Math.min(pts[i], pts[i + 1] - 1);
   return { t: pts.slice(1), prev: pts.slice(0, -1) };
+}
+
+/** Index of the value nearest to v (the first on a tie, as numpy's argmin). */
+function nearestIndex(a: number[], v: number): number {
+  let best = 0;
+  for (let i = 1; i < a.length; i++) if (Math.abs(a[i] - v) < Math.abs(a[best] - v)) best = i;
+  return best;
 }
 
 /** numpy's rounding (half to even), so both languages build the same grid. */

@@ -41,7 +41,7 @@ function fillSelect(sel: HTMLSelectElement, options: [string, string][], value: 
 }
 
 const MB = (n: number) => (n / 1e6).toFixed(1);
-const GRID_LABELS: [GridKind, string][] = [['uniform', 'uniform (reference)'], ['linear', 'linear (trailing)'], ['quadratic', 'quadratic']];
+const GRID_LABELS: [GridKind, string][] = [['uniform', 'uniform (reference)'], ['linear', 'linear (trailing)'], ['quadratic', 'quadratic'], ['signal', 'signal (even in sqrt ᾱ)']];
 const PART_LABELS: Record<string, string> = { right_leg: 'Right leg', left_leg: 'Left leg', torso: 'Torso & head', left_arm: 'Left arm', right_arm: 'Right arm' };
 const partLabel = (p: string) => PART_LABELS[p] ?? p.replace(/_/g, ' ').replace(/^./, (c) => c.toUpperCase());
 

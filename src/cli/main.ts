@@ -2,12 +2,12 @@
  * humanmac CLI:
  *   npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh>
  *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp]
- *     [--grid uniform|linear|quadratic] [--seed 0]
+ *     [--grid uniform|linear|quadratic|signal] [--seed 0]
  *     [--start F[,F2,...]] [--mode predict|switch|control] [--target <file.json|file.bvh>]
  *     [--parts left_arm,right_leg,...] [--backend node|wasm]
  * --start: first frame of each observation window, counted at the model's fps.
  * --grid: the time grid of the steps (default: the manifest's default_grid, else uniform);
- *   uniform takes a divisor of noise_steps, linear and quadratic any count up to 990 (of 1000).
+ *   uniform takes a divisor of noise_steps, linear, quadratic and signal any count up to 990 (of 1000).
  * Errors: exit code 1 and one line naming the problem.
  */
 import { existsSync, readFileSync, writeFileSync } from 'node:fs';
@@ -26,7 +26,7 @@ import { importBvhClip, exportBvh } from './bvh-io';
 
 class CliError extends Error {}
 
-const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
+const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic|signal] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
 
 const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend'];
 

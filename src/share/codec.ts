@@ -13,7 +13,7 @@
  *   10   n     model id, ASCII [A-Za-z0-9][A-Za-z0-9._-]*
  *   10+n 32    model sha256
  *   ...        varints and bytes: mode u8, sampler u8 (low nibble: sampler;
- *              high nibble: time grid, its code in SHARE_GRID_CODES (0 = uniform, 1 quadratic, 2 linear), which
+ *              high nibble: time grid, its code in SHARE_GRID_CODES (0 = uniform, 1 quadratic, 2 linear, 3 signal), which
  *              every link made before grids existed has), steps, seed u32, K,
  *              t_his, joints, n_pre, t_pred (checked against the manifest),
  *              flags u8 (1 switchFrames, 2 target, 4 parts, 8 reference),
@@ -38,7 +38,7 @@ import type { GridKind } from '../schedule';
  * The time grid's wire code (the high nibble of the sampler byte), frozen: links already
  * out there use these numbers, so a new grid is appended, never inserted.
  */
-export const SHARE_GRID_CODES: readonly GridKind[] = Object.freeze(['uniform', 'quadratic', 'linear'] as GridKind[]);
+export const SHARE_GRID_CODES: readonly GridKind[] = Object.freeze(['uniform', 'quadratic', 'linear', 'signal'] as GridKind[]);
 import { ByteReader, ByteWriter, crc32, crc8, fromBase64Url, toBase64Url } from './bytes';
 import { ShareError } from './error';
 import { chooseStep, Q_CODE_MAX, Q_PER_METRE } from './quant';

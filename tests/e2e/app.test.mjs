@@ -72,7 +72,7 @@ test('first load: download progress, model ready, cross-origin isolated', async 
   assert.match(sel.grid.label, /\(default\)$/);
   assert.match(sel.steps.label, /\(default\)$/);
   assert.equal(sel.sampler.value, MANIFEST.default_sampler);
-  assert.deepEqual(sel.grid.options, ['uniform', 'linear', 'quadratic']);
+  assert.deepEqual(sel.grid.options, ['uniform', 'linear', 'quadratic', 'signal']);
   assert.equal(sel.grid.disabled, false);
   if (GRID === 'linear') {
     // the H36M default is on the linear grid, whose step list is not the uniform grid's divisors of 1000

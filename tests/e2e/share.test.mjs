@@ -207,7 +207,7 @@ test('share: broken, foreign and newer links show a message; the app stays usabl
     ['another model', codec.encodeShare({ ...view, modelId: other.id }, other), /other-model.*does not have/i],
     ['another build', codec.encodeShare({ ...view, modelSha256: build.sha256 }, build), /different build/i],
     ['a newer format', withVersion(payload, codec.SHARE_FORMAT + 1), /newer version/i],
-    ['an unknown time grid', withGridIndex(payload, 15), /unknown time grid #15; this app knows uniform, quadratic, linear/],
+    ['an unknown time grid', withGridIndex(payload, 15), /unknown time grid #15; this app knows uniform, quadratic, linear, signal/],
     ['markup in the model id', withModelId(payload, '<img src=x onerror="window.__pwned=1">'), /impossible model id|<img src=x/],
   ];
   for (const [what, bad, re] of cases) {

@@ -168,6 +168,24 @@ def test_linear_grid_is_trailing_and_even():
         time_grid(12, 1000, "uniform")
 
 
+def test_signal_grid_is_even_in_sqrt_alpha_bar():
+    from export.diffusion import cosine_alpha_bar, time_grid
+    sab = np.sqrt(cosine_alpha_bar(1000))
+    for s in (4, 6, 8, 10, 20):
+        t, prev = time_grid(s, 1000, "signal")
+        assert len(t) == s and t[-1] == 991 and prev[0] == 0 and np.all(np.diff(t) > 0)
+        pts = np.concatenate([[0], t])
+        step = (1 - sab[991]) / s
+        levels = 1 - np.arange(s + 1) * step
+        assert np.all(np.abs(sab[pts[1:-1]] - levels[1:-1]) < 1e-3)   # sqrt(alpha_bar) moves < 2e-3 per timestep
+        w = np.diff(pts)
+        assert w[0] == w.max() and w[-1] < w[0]          # denser at high noise
+    assert time_grid(8, 1000, "signal")[0].tolist() == [313, 452, 562, 658, 747, 831, 912, 991]
+    # a schedule passed in is used instead of the cosine one
+    flat = np.linspace(1, 1e-4, 1000)
+    assert time_grid(4, 1000, "signal", flat)[0].tolist() != time_grid(4, 1000, "signal")[0].tolist()
+
+
 def test_unknown_grid_lists_valid_ones():
     from export.diffusion import time_grid
     with pytest.raises(ValueError, match="linear"):

@@ -111,7 +111,7 @@ describe('cli predict', () => {
     ['bad steps', ['--input', 'LONG', '--steps', '7'], /must divide 1000/],
     ['12 steps on the uniform grid', ['--input', 'LONG', '--steps', '12', '--grid', 'uniform'], /--steps must divide 1000, got 12$/],
     ['too many steps on the linear grid', ['--input', 'LONG', '--steps', '995', '--grid', 'linear'], /--steps must be in 1\.\.990 for --grid linear, got 995/],
-    ['bad grid', ['--input', 'LONG', '--grid', 'cubic'], /--grid must be one of uniform, quadratic, linear, got "cubic"/],
+    ['bad grid', ['--input', 'LONG', '--grid', 'cubic'], /--grid must be one of uniform, quadratic, linear, signal, got "cubic"/],
     ['missing file', ['--input', '/nope.json'], /not found/],
     ['switch without target', ['--input', 'LONG', '--mode', 'switch'], /needs --target/],
     ['bad option', ['--input', 'LONG', '--frobnicate', '1'], /unknown option --frobnicate/],
@@ -128,7 +128,7 @@ describe('cli predict', () => {
   });
   it.each([
     [['--steps', '12', '--grid', 'uniform'], 'error: --steps must divide 1000, got 12'],
-    [['--grid', 'trailing'], 'error: --grid must be one of uniform, quadratic, linear, got "trailing"'],
+    [['--grid', 'trailing'], 'error: --grid must be one of uniform, quadratic, linear, signal, got "trailing"'],
   ])('exits with code 1 and one line for a step count or grid that does not fit: %j', (args, line) => {
     const input = writeJson('exit.json', 150, 50);
     const r = spawnSync(join('node_modules', '.bin', 'tsx'), ['src/cli/main.ts', 'predict', '--input', input, '--out', join(dir, 'x.json'), '--model', MODEL, ...args], { encoding: 'utf8' });

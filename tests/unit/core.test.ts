@@ -55,9 +55,9 @@ describe('schedule', () => {
     expect(validStepCounts()).not.toContain(1000);
     expect(validStepCounts()).toContain(100);
   });
-  it('builds the same linear and quadratic grids as Python', () => {
+  it('builds the same linear, quadratic and signal grids as Python', () => {
     const ref = fx('schedule.json');
-    for (const kind of ['linear', 'quadratic'] as const) {
+    for (const kind of ['linear', 'quadratic', 'signal'] as const) {
       for (const [s, g] of Object.entries(ref.other_grids[kind]) as [string, { timesteps: number[]; prev: number[] }][]) {
         const got = timeGrid(Number(s), 1000, kind);
         expect(got.t).toEqual(g.timesteps);
@@ -71,6 +71,23 @@ describe('schedule', () => {
     expect(g.prev).toEqual([0, 99, 198, 297, 396, 496, 595, 694, 793, 892]);
     expect(timeGrid(12, 1000, 'linear').t.length).toBe(12);   // 12 does not divide 1000: fine off the uniform grid
     expect(() => timeGrid(12, 1000, 'uniform')).toThrow(RangeError);
+  });
+  it('spaces the signal grid evenly in sqrt(alpha_bar), denser at high noise', () => {
+    const sab = Array.from(cosineAlphaBar(1000), Math.sqrt);
+    for (const s of [4, 6, 8, 10, 20]) {
+      const g = timeGrid(s, 1000, 'signal');
+      expect(g.t.length).toBe(s);
+      expect(g.t[s - 1]).toBe(991);
+      expect(g.prev[0]).toBe(0);
+      const pts = [0, ...g.t];
+      const step = (1 - sab[991]) / s;
+      for (let k = 1; k < s; k++) expect(Math.abs(sab[pts[k]] - (1 - k * step))).toBeLessThan(1e-3); // sqrt(alpha_bar) moves < 2e-3 per timestep
+      // steps in t grow toward t = 0: the first (lowest-noise) step is the longest
+      const widths = pts.slice(1).map((v, i) => v - pts[i]);
+      expect(widths[0]).toBe(Math.max(...widths));
+      expect(widths[s - 1]).toBeLessThan(widths[0]);
+    }
+    expect(timeGrid(8, 1000, 'signal').t).toEqual([313, 452, 562, 658, 747, 831, 912, 991]);
   });
   it('builds a strictly increasing quadratic grid ending at 991', () => {
     for (const s of [3, 5, 10, 20, 100, 500]) {

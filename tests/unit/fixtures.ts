@@ -13,7 +13,7 @@ export interface Trace {
   parts: string[];
   timesteps: number[];
   late_t: number;
-  grid: 'uniform' | 'quadratic' | 'linear';
+  grid: 'uniform' | 'quadratic' | 'linear' | 'signal';
   arrays: Record<string, { data: Float32Array; shape: number[] }>;
 }
 

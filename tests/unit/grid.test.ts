@@ -5,13 +5,13 @@ import { timeGrid, validStepCounts } from '../../src/schedule';
 
 describe('grid step counts', () => {
   it('knows the grid names', () => {
-    expect(['uniform', 'linear', 'quadratic'].every(isGrid)).toBe(true);
+    expect(['uniform', 'linear', 'quadratic', 'signal'].every(isGrid)).toBe(true);
     expect([undefined, '', 'Uniform', 'cubic', 0].some(isGrid)).toBe(false);
   });
-  it('uniform takes the divisors of T; linear and quadratic take 1..(top - 1), as timeGrid does', () => {
+  it('uniform takes the divisors of T; linear, quadratic and signal take 1..(top - 1), as timeGrid does', () => {
     expect(gridStepsError(12, 1000, 'uniform')).toMatch(/divisor of 1000/);
     expect(gridStepsError(20, 1000, 'uniform')).toBeNull();
-    for (const g of ['linear', 'quadratic'] as const) {
+    for (const g of ['linear', 'quadratic', 'signal'] as const) {
       expect(maxGridSteps(1000, g)).toBe(990);
       expect(gridStepsError(12, 1000, g)).toBeNull();
       expect(gridStepsError(990, 1000, g)).toBeNull();
@@ -27,7 +27,7 @@ describe('grid step counts', () => {
     expect(stepChoices('uniform')).toEqual(validStepCounts(1000).filter((n) => n >= 2));
     expect(stepChoices('linear')).toEqual(FREE_GRID_STEPS);
     expect(stepChoices('quadratic')).toContain(12);
-    for (const g of ['uniform', 'linear', 'quadratic'] as const) for (const n of stepChoices(g)) expect(gridStepsError(n, 1000, g)).toBeNull();
+    for (const g of ['uniform', 'linear', 'quadratic', 'signal'] as const) for (const n of stepChoices(g)) expect(gridStepsError(n, 1000, g)).toBeNull();
   });
   it('snaps to the nearest choice, ties to the smaller', () => {
     const u = stepChoices('uniform');
@@ -45,7 +45,7 @@ describe('grid step counts', () => {
     expect(snapSteps(2, 'linear')).toBe(4);
     expect(snapSteps(15, 'uniform')).toBe(10);
     expect(snapSteps(25, 'uniform')).toBe(25);
-    for (const g of ['uniform', 'linear', 'quadratic'] as const) for (const n of [1, 3, 7, 12, 99, 333, 999]) expect(stepChoices(g)).toContain(snapSteps(n, g));
+    for (const g of ['uniform', 'linear', 'quadratic', 'signal'] as const) for (const n of [1, 3, 7, 12, 99, 333, 999]) expect(stepChoices(g)).toContain(snapSteps(n, g));
   });
   it('names the grid in status lines only when it is not the reference one', () => {
     expect(gridSuffix('uniform')).toBe('');

@@ -74,7 +74,7 @@ describe('parseManifest', () => {
     ['channels', (m) => { m.channels = 47; }, /channels/],
     ['parents', (m) => { (m.parents as number[])[3] = 9; }, /parents/],
     ['steps', (m) => { m.default_steps = 7; }, /default_steps/],
-    ['grid name', (m) => { m.default_grid = 'cubic'; }, /field "default_grid" must be one of uniform, quadratic, linear, got "cubic"/],
+    ['grid name', (m) => { m.default_grid = 'cubic'; }, /field "default_grid" must be one of uniform, quadratic, linear, signal, got "cubic"/],
     ['grid type', (m) => { m.default_grid = 1; }, /default_grid/],
     ['non-divisor steps, uniform grid', (m) => { m.default_steps = 12; m.default_grid = 'uniform'; }, /"default_steps" must divide noise_steps/],
     ['non-divisor steps, no grid', (m) => { m.default_steps = 12; delete m.default_grid; }, /"default_steps" must divide noise_steps/],
@@ -86,9 +86,10 @@ describe('parseManifest', () => {
     ['mod_test', (m) => { m.mod_test = 2; }, /mod_test/],
     ['missing id', (m) => { delete m.id; }, /"id"/],
   ];
-  it('reads default_grid: absent is uniform; 12 steps are fine on the linear and quadratic grids', () => {
-    expect(parseManifest(good()).default_grid).toBeUndefined();
-    for (const g of ['linear', 'quadratic']) {
+  it('reads default_grid: absent is uniform; 12 steps are fine on the non-uniform grids', () => {
+    const { default_grid: _g, ...noGrid } = good();
+    expect(parseManifest(noGrid).default_grid).toBeUndefined();
+    for (const g of ['linear', 'quadratic', 'signal']) {
       const m = { ...good(), default_grid: g, default_steps: 12 };
       const p = parseManifest(m);
       expect(p.default_grid).toBe(g);

@@ -20,7 +20,7 @@ beforeAll(async () => {
   model = await createNoiseModel(ort as never, tinyBytes(), m, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' });
 });
 
-const cases = [...['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`)), 'dpmpp-switch-quadratic', 'ddim-control-quadratic', 'ddim-predict-linear', 'ddim-switch-linear', 'dpmpp-control-linear'];
+const cases = [...['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`)), 'dpmpp-switch-quadratic', 'ddim-control-quadratic', 'ddim-predict-linear', 'ddim-switch-linear', 'dpmpp-control-linear', 'ddim-predict-signal', 'ddim-control-signal', 'dpmpp-switch-signal'];
 
 describe.each(cases)('trace %s', (name) => {
   it('matches the Python reference at every step (eps, x0, known, unknown, sample)', async () => {

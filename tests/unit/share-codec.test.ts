@@ -183,12 +183,12 @@ describe('share codec: round trips', () => {
   });
 
   it('carries the time grid in the sampler byte\'s high nibble: linear with 12 steps comes back; uniform leaves the byte as before', () => {
-    for (const [grid, steps, sampler] of [['linear', 12, 'ddim'], ['quadratic', 7, 'dpmpp'], ['linear', 990, 'dpmpp']] as const) {
+    for (const [grid, steps, sampler] of [['linear', 12, 'ddim'], ['quadratic', 7, 'dpmpp'], ['linear', 990, 'dpmpp'], ['signal', 6, 'ddim'], ['signal', 8, 'dpmpp']] as const) {
       const s = encodeShare({ ...control4, grid, steps, sampler }, man);
       const back = decodeShare(s, man);
       expect([back.grid, back.steps, back.sampler]).toEqual([grid, steps, sampler]);
       const f = parseFields(bytesOf(s));
-      expect(f.sampler >> 4).toBe({ quadratic: 1, linear: 2 }[grid]);   // the frozen wire codes, not GRIDS' order
+      expect(f.sampler >> 4).toBe({ quadratic: 1, linear: 2, signal: 3 }[grid]);   // the frozen wire codes, not GRIDS' order
       expect(f.sampler & 15).toBe(sampler === 'ddim' ? 0 : 1);
       expect(maxDistance(sampleWorld(back, man), sampleWorld({ ...control4, grid, steps, sampler }, man))).toBeLessThanOrEqual(1e-3);
     }
@@ -213,8 +213,8 @@ describe('share codec: round trips', () => {
 
   it('refuses an unknown grid with a clear error', () => {
     const f = parseFields(bytesOf(link1));
-    for (const g of [3, 15]) {
-      const e = expectCode(buildPayload({ ...f, sampler: (g << 4) | f.sampler }), 'invalid', new RegExp(`unknown time grid #${g}; this app knows uniform, quadratic, linear`));
+    for (const g of [4, 15]) {
+      const e = expectCode(buildPayload({ ...f, sampler: (g << 4) | f.sampler }), 'invalid', new RegExp(`unknown time grid #${g}; this app knows uniform, quadratic, linear, signal`));
       expect(e.message).toMatch(/^this link holds an impossible setting/);
     }
     // an unknown sampler with a known grid is still the sampler's error
