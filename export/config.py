@@ -80,6 +80,9 @@ class Preset:
     # with the compact nets the released steps drift off the drawn target (measured in
     # the app with h36m-web: 5.3 cm per joint released vs 0.5 cm held, 20 steps, K=10).
     late_t: int = 200
+    # pose-space x0 clipping (not in the reference): each joint of every x0 estimate is kept
+    # within x0_clip x its bone chain's length from the root; None = off (the reference)
+    x0_clip: float | None = None
     notes: str = ""
 
 
@@ -107,13 +110,13 @@ _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=23_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(16, 19, 21, 22), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=8, default_grid="linear", late_t=0,
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="h36m-web-long", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=120_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(60, 80, 95, 105, 115), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=8, default_grid="linear", late_t=0,
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
     notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
 _register(Preset(
@@ -121,10 +124,19 @@ _register(Preset(
     train=TrainConfig(iterations=52_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
                       milestones=(14, 20, 24, 27), gamma=0.5, mod_train=0.8, bf16=True,
                       restart=23_000, init_from="h36m-web", eval_every=5000),
-    mod_test=1.0, default_steps=8, default_grid="linear", late_t=0,
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
     notes="h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
           "for 29k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
           "halved at +14k, +20k, +24k and +27k), because its learning curve was still falling."))
+_register(Preset(
+    name="h36m-web-3", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=90_000, batch=64, lr=2e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(18, 26, 32, 36), gamma=0.5, mod_train=0.8, bf16=True,
+                      restart=52_000, init_from="h36m-web-2", eval_every=5000),
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
+    notes="h36m-web-2 continued: its 52k-iteration checkpoint, trained on to 90k with a third schedule "
+          "(lr 2e-4 after a 300-iteration warm-up, halved at +18k, +26k, +32k and +36k), because the "
+          "learning curve was still falling at 52k."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

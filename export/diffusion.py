@@ -183,10 +183,39 @@ class Completion:
         return self.mask if (self.late_mask is None or t > self.late_t) else self.late_mask
 
 
-def ddim_step(x: torch.Tensor, eps: torch.Tensor, ab_t: float, ab_prev: float
+def clip_radius(parents: list[int], bone_lengths: list[float], margin: float) -> np.ndarray:
+    """Per non-root joint: margin x the length of its bone chain to the root, the farthest
+    a rigid skeleton can put it from the root (metres) -- the radius for `clip_x0`."""
+    chain = [0.0] * len(parents)
+    for j in range(1, len(parents)):
+        if not 0 <= parents[j] < j:
+            raise ValueError(f"parents must list each joint after its parent; joint {j} has parent {parents[j]}")
+        chain[j] = chain[parents[j]] + float(bone_lengths[j])
+    return margin * np.array(chain[1:], dtype=np.float64)
+
+
+def clip_x0(x0: torch.Tensor, radius: torch.Tensor, dct_L: torch.Tensor, idct_L: torch.Tensor) -> torch.Tensor:
+    """Pose-space x0 clipping (our addition, not in the reference): in the motion of the
+    x0 estimate [B, L, C], every joint farther from the root than radius[j] (metres,
+    one per non-root joint) is pulled back along its direction to radius[j]; returns
+    the clipped spectrum. A joint inside its radius is left as it is."""
+    B, L, C = x0.shape
+    pose = (idct_L @ x0).reshape(B, -1, C // 3, 3)                              # [B, N, J, 3]
+    dist = pose.norm(dim=-1, keepdim=True)
+    scale = torch.clamp(radius.to(x0.dtype)[None, None, :, None] / dist.clamp_min(1e-12), max=1.0)
+    return dct_L @ (pose * scale).reshape(B, -1, C)
+
+
+def ddim_step(x: torch.Tensor, eps: torch.Tensor, ab_t: float, ab_prev: float,
+              clip: Optional[Callable[[torch.Tensor], torch.Tensor]] = None
               ) -> tuple[torch.Tensor, torch.Tensor]:
-    """One DDIM step with eta = 0: returns (x_{t_prev}, x0 estimate)."""
+    """One DDIM step with eta = 0: returns (x_{t_prev}, x0 estimate). With `clip`, the
+    x0 estimate is clipped and eps re-derived from it, so the step stays on the DDIM path
+    of the clipped estimate."""
     x0 = (x - math.sqrt(1 - ab_t) * eps) / math.sqrt(ab_t)                    # Eq. 4
+    if clip is not None:
+        x0 = clip(x0)
+        eps = (x - math.sqrt(ab_t) * x0) / math.sqrt(1 - ab_t)
     return math.sqrt(ab_prev) * x0 + math.sqrt(1 - ab_prev) * eps, x0
 
 
@@ -204,9 +233,12 @@ def sample_ddim(net: NoiseModel, cond: torch.Tensor, cond_mask: torch.Tensor,
                 comp: Optional[Completion], alpha_bar: np.ndarray, steps: int,
                 x_T: torch.Tensor, known_noise: torch.Tensor,
                 dct_L: torch.Tensor, idct_L: torch.Tensor,
-                callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform") -> torch.Tensor:
+                callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform",
+                clip_radius: Optional[torch.Tensor] = None) -> torch.Tensor:
     """DDIM (eta 0) with DCT-completion after every step; returns the final
-    spectrum [B, L, C]. `known_noise` is [steps, B, L, C], used in step order."""
+    spectrum [B, L, C]. `known_noise` is [steps, B, L, C], used in step order.
+    `clip_radius` [J] turns on pose-space x0 clipping (`clip_x0`)."""
+    clip = None if clip_radius is None else (lambda x0: clip_x0(x0, clip_radius, dct_L, idct_L))
     seq, prev = time_grid(steps, len(alpha_bar), grid, alpha_bar)
     x = x_T
     B = x.shape[0]
@@ -214,7 +246,7 @@ def sample_ddim(net: NoiseModel, cond: torch.Tensor, cond_mask: torch.Tensor,
         t, tp = int(seq[i]), int(prev[i])
         ab_t, ab_prev = float(alpha_bar[t]), float(alpha_bar[tp])
         eps = net(x, torch.full((B,), t, dtype=torch.long), cond, cond_mask)
-        x, x0 = ddim_step(x, eps, ab_t, ab_prev)
+        x, x0 = ddim_step(x, eps, ab_t, ab_prev, clip)
         known = unknown = None
         if comp is not None:
             mask = comp.mask_at(t)

@@ -22,7 +22,7 @@ import torch
 
 from .config import DATASETS, get_preset
 from .data import DataError, load_protocol
-from .diffusion import GRIDS, time_grid
+from .diffusion import GRIDS, clip_radius, time_grid
 from .metrics import summarize, window_metrics
 from .predict import predict_windows
 
@@ -74,13 +74,22 @@ def evaluate(args) -> dict:
             time_grid(steps, preset.noise_steps, args.grid)
         except ValueError as e:
             raise SystemExit(f"error: --steps {steps} on the {args.grid} grid: {e}")
+        # x0 clipping as the manifest says (the app does the same); --x0-clip overrides, 0 = off
+        clip = (man.get("x0_clip") if man else preset.x0_clip) if args.x0_clip is None else args.x0_clip
+        clip = float(clip) if clip else None
+        radius = None
+        if clip is not None:
+            from .data import BONE_LENGTHS, SKELETONS
+            radius = clip_radius(man.get("parents") or SKELETONS[args.dataset][1],
+                                 man.get("bone_lengths") or BONE_LENGTHS[args.dataset], clip)
         net = OrtNet(model, args.threads)
         samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                   sampler=args.sampler, batch_windows=args.batch_windows,
-                                  mod_test=man.get("mod_test", preset.mod_test), grid=args.grid)
+                                  mod_test=man.get("mod_test", preset.mod_test), grid=args.grid,
+                                  clip_radius=radius)
         preds = samples[:, :, H:]
         row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=args.sampler,
-                   grid=args.grid, seed=args.seed)
+                   grid=args.grid, x0_clip=clip, seed=args.seed)
     gen_s = time.time() - t0
     rows = [window_metrics(preds[w], proto.windows[w, H:], proto.mm_gt[w]) for w in range(len(preds))]
     res = summarize(rows)
@@ -100,6 +109,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
     ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default=None, help="default: the manifest's")
     ap.add_argument("--grid", choices=list(GRIDS), default=None, help="time grid (default: the manifest's)")
+    ap.add_argument("--x0-clip", type=float, default=None,
+                    help="pose-space x0 clipping margin (0 = off; default: the manifest's x0_clip, else off)")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--baseline", choices=["zero"], help="evaluate the zero-velocity baseline instead")
     ap.add_argument("--seed", type=int, default=0)
@@ -122,10 +133,14 @@ def main(argv=None) -> int:
         mp = Path(args.model).with_suffix(".json")
         man = json.loads(mp.read_text())
         keep = [m for m in man.get("metrics", [])
-                if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every")) !=
-                (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"])]
-        man["metrics"] = keep + [{k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
-                                                     "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}]
+                if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every"),
+                    m.get("x0_clip")) !=
+                (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"], row["x0_clip"])]
+        new = {k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
+                                   "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}
+        if row["x0_clip"] is not None:      # rows without the key were sampled without clipping
+            new["x0_clip"] = row["x0_clip"]
+        man["metrics"] = keep + [new]
         mp.write_text(json.dumps(man, indent=1) + "\n")
     return 0
 

@@ -25,9 +25,9 @@ import numpy as np
 import torch
 
 from .config import get_preset
-from .data import GROUPS
+from .data import BONE_LENGTHS, GROUPS, SKELETONS
 from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar, dct_matrix, time_grid,
-                        ddim_timesteps, idct_matrix, pad_observation, sample_ddim)
+                        clip_radius, ddim_timesteps, idct_matrix, pad_observation, sample_ddim)
 from .samplers import sample_dpmpp_2m
 from .model import TransLinear, randomize_
 from .onnx_export import export_onnx, manifest_for
@@ -72,7 +72,8 @@ def write_trace(name: str, meta: dict, arrays: dict[str, np.ndarray]) -> None:
     (OUT / "traces" / f"{name}.json").write_text(json.dumps({**meta, "arrays": index}, indent=1) + "\n")
 
 
-def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: int, grid: str = "uniform") -> None:
+def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: int, grid: str = "uniform",
+              x0_clip: float | None = None) -> None:
     cfg = preset.dataset
     N, L, C, H = cfg.n_frames, cfg.n_pre, cfg.channels, cfg.t_his
     motion = synthetic_motion(N, C, seed)
@@ -107,8 +108,17 @@ def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: in
         rec["t"].append(d["t"])
 
     fn = sample_ddim if sampler == "ddim" else sample_dpmpp_2m
+    radius = None
+    if x0_clip is not None:
+        radius = torch.tensor(clip_radius(SKELETONS[cfg.name][1], BONE_LENGTHS[cfg.name], x0_clip), dtype=f64)
     with torch.no_grad():
-        y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb, grid=grid)
+        y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb, grid=grid,
+               clip_radius=radius)
+    if radius is not None:      # the clip must have acted, or the trace would not test it
+        far = max(float((np.linalg.norm((dct.idct_L.numpy() @ a).reshape(K, N, -1, 3), axis=-1)
+                         > radius.numpy() - 1e-9).mean()) for a in rec["x0"])
+        if far == 0:
+            raise RuntimeError(f"x0_clip {x0_clip} never acted in trace {sampler}-{mode}")
     final = dct.inverse(y).numpy()
     arrays = {"observation": obs, "x_T": x_T.numpy(), "noise": z.numpy(), "cond": cond[0].numpy(),
               "cond_mask": cond_mask.numpy(), "known_motion": known, "mask": mask,
@@ -122,7 +132,10 @@ def run_trace(net, preset, sampler: str, mode: str, steps: int, K: int, seed: in
         arrays["reference"] = reference
     meta = {"sampler": sampler, "mode": mode, "steps": steps, "samples": K, "parts": list(parts),
             "timesteps": rec["t"], "model": "tiny.json", "late_t": comp.late_t, "grid": grid}
-    write_trace(f"{sampler}-{mode}" + ("" if grid == "uniform" else f"-{grid}"), meta, arrays)
+    if x0_clip is not None:
+        meta["x0_clip"] = x0_clip
+    write_trace(f"{sampler}-{mode}" + ("" if grid == "uniform" else f"-{grid}") + ("" if x0_clip is None else "-clip"),
+                meta, arrays)
 
 
 def main() -> int:
@@ -160,6 +173,8 @@ def main() -> int:
     run_trace(ort_net, preset, "ddim", "predict", steps=6, K=3, seed=17, grid="signal")
     run_trace(ort_net, preset, "ddim", "control", steps=8, K=3, seed=18, grid="signal")
     run_trace(ort_net, preset, "dpmpp", "switch", steps=8, K=3, seed=19, grid="signal")
+    run_trace(ort_net, preset, "ddim", "predict", steps=5, K=3, seed=20, grid="signal", x0_clip=0.5)
+    run_trace(ort_net, preset, "dpmpp", "control", steps=8, K=3, seed=21, grid="signal", x0_clip=0.5)
     print(f"wrote fixtures to {OUT}")
     return 0
 

@@ -104,6 +104,8 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
         "training": training,
         "metrics": metrics,
     }
+    if preset.x0_clip is not None:
+        m["x0_clip"] = preset.x0_clip
     if extra:
         m.update(extra)
     return m

@@ -17,10 +17,12 @@ NetFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch
 
 def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
                     seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
-                    mod_test: Optional[float] = None, grid: str = "uniform") -> np.ndarray:
+                    mod_test: Optional[float] = None, grid: str = "uniform",
+                    clip_radius: Optional[np.ndarray] = None) -> np.ndarray:
     """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included).
 
-    Conditioning is used per window ("per sampling call") with probability mod_test."""
+    Conditioning is used per window ("per sampling call") with probability mod_test.
+    clip_radius [J]: pose-space x0 clipping (the manifest's `x0_clip_radius`), None = off."""
     cfg = preset.dataset
     N, L = cfg.n_frames, cfg.n_pre
     dct = TorchDCT(N, L)
@@ -29,6 +31,7 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
     g = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
     out = np.empty((obs.shape[0], K, N, obs.shape[2]), np.float32)
+    clip = None if clip_radius is None else torch.tensor(np.asarray(clip_radius), dtype=torch.float32)
     for s in range(0, obs.shape[0], batch_windows):
         o = obs[s:s + batch_windows]
         Wb = o.shape[0]
@@ -48,10 +51,12 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
         with torch.no_grad():
             if sampler == "ddim":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
-                y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
+                y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid,
+                                clip_radius=clip)
             elif sampler == "dpmpp":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
-                y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
+                y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid,
+                                    clip_radius=clip)
             else:
                 raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
         out[s:s + Wb] = dct.inverse(y).reshape(Wb, K, N, -1).numpy()

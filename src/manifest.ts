@@ -54,6 +54,8 @@ export interface Manifest extends Skeleton {
   params: number;
   /** Mean bone length of each joint to its parent in metres (root: 0), if known. */
   bone_lengths?: number[];
+  /** Pose-space x0 clipping margin (x0clip.ts): joints kept within x0_clip x their bone chain from the root; absent = off. */
+  x0_clip?: number;
   training?: Record<string, unknown>;
   metrics?: MetricRow[];
   variants?: { id: string; onnx: string; sha256: string; bytes: number; dtype: string }[];
@@ -116,6 +118,11 @@ export function parseManifest(raw: unknown, source = 'manifest'): Manifest {
   }
   if (m.bone_lengths !== undefined && (!Array.isArray(m.bone_lengths) || m.bone_lengths.length !== J || !m.bone_lengths.every((x) => typeof x === 'number' && isFinite(x)))) {
     fail(`field "bone_lengths" must be ${J} numbers`);
+  }
+  if (m.x0_clip !== undefined) {
+    if (typeof m.x0_clip !== 'number' || !(m.x0_clip >= 1 && m.x0_clip <= 10)) fail(`field "x0_clip" must be a number in [1, 10], got ${JSON.stringify(m.x0_clip)}`);
+    if (!m.bone_lengths) fail('field "x0_clip" needs "bone_lengths" (the radius is the bone chain to the root)');
+    if (!(m.bone_lengths as number[]).slice(1).every((x) => x > 0)) fail('field "x0_clip" needs positive "bone_lengths" for every joint but the root');
   }
   return m as unknown as Manifest;
 }

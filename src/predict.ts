@@ -8,6 +8,7 @@ import type { Manifest } from './manifest';
 import { Rng } from './rng';
 import { type NoiseModel, type NoiseSource, type Problem, type SamplerKind, type StepInfo, sample, seededNoise } from './sampler';
 import { type GridKind, cosineAlphaBar } from './schedule';
+import { clipRadius } from './x0clip';
 
 export interface ModelContext {
   manifest: Manifest;
@@ -18,11 +19,14 @@ export interface ModelContext {
   L: number;
   C: number;
   J: number;
+  /** The manifest's pose-space x0 clipping radius per non-root joint, or null when it has none. */
+  clipRadius: Float64Array | null;
 }
 
 export function modelContext(manifest: Manifest): ModelContext {
   const H = manifest.t_his, N = manifest.t_his + manifest.t_pred, L = manifest.n_pre, C = manifest.channels;
-  return { manifest, dct: makeDct(N, L), alphaBar: cosineAlphaBar(manifest.noise_steps, manifest.schedule.s), H, N, L, C, J: manifest.joints.length };
+  const clip = manifest.x0_clip !== undefined && manifest.bone_lengths ? clipRadius(manifest.parents, manifest.bone_lengths, manifest.x0_clip) : null;
+  return { manifest, dct: makeDct(N, L), alphaBar: cosineAlphaBar(manifest.noise_steps, manifest.schedule.s), H, N, L, C, J: manifest.joints.length, clipRadius: clip };
 }
 
 export interface WindowSpec {
@@ -50,6 +54,8 @@ export interface PredictRequest {
   signal?: AbortSignal;
   trace?: boolean;
   maxBatch?: number;
+  /** false: sample without the manifest's x0 clipping (as the reference does). Default: the manifest's. */
+  x0Clip?: boolean;
 }
 
 export interface PredictResult {
@@ -91,6 +97,7 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
     model, dct: ctx.dct, C: ctx.C, alphaBar: ctx.alphaBar, problems, samples: K, steps: req.steps,
     sampler: req.sampler, grid: req.grid, condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
     onStep: req.onStep, signal: req.signal, trace: req.trace, maxBatch: req.maxBatch,
+    clipRadius: req.x0Clip === false ? undefined : ctx.clipRadius ?? undefined,
   });
   return { motion: res.motion, spectra: res.y, condUsed, problems };
 }

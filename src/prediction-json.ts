@@ -1,6 +1,6 @@
 /**
  * The prediction JSON that the CLI writes and the app exports:
- * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, grid, seed,
+ * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, grid, x0_clip?, seed,
  *  samples_per_window, windows: [{start, observed, samples, conditioned, ground_truth?}]},
  * world positions in metres, z up, samples with their root held at the last observed root.
  */
@@ -25,8 +25,10 @@ export interface PredictionMeta {
   mode: string;
   sampler: string;
   steps: number;
-  /** Time grid of the steps ('uniform' | 'quadratic' | 'linear'). */
+  /** Time grid of the steps ('uniform' | 'quadratic' | 'linear' | 'signal'). */
   grid: string;
+  /** Pose-space x0 clipping margin used, or null when the sampler ran without it; absent: not recorded. */
+  x0Clip?: number | null;
   seed: number;
   samplesPerWindow: number;
 }
@@ -35,7 +37,7 @@ export function predictionJson(m: Manifest, meta: PredictionMeta, windows: Predi
   const J = m.joints.length, H = m.t_his, N = m.t_his + m.t_pred, K = meta.samplesPerWindow;
   return {
     model: m.id, fps: m.fps, t_his: H, t_pred: m.t_pred, joints: m.joints, parents: m.parents,
-    mode: meta.mode, sampler: meta.sampler, steps: meta.steps, grid: meta.grid, seed: meta.seed, samples_per_window: K,
+    mode: meta.mode, sampler: meta.sampler, steps: meta.steps, grid: meta.grid, ...(meta.x0Clip !== undefined ? { x0_clip: meta.x0Clip } : {}), seed: meta.seed, samples_per_window: K,
     windows: windows.map((w) => {
       const out: Record<string, unknown> = {
         start: w.start,

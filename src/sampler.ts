@@ -12,6 +12,7 @@ import { type Dct, dctInverse } from './dct';
 import { type MaskProjection, mergeSpectrum } from './completion';
 import { type GridKind, timeGrid } from './schedule';
 import { Rng } from './rng';
+import { clipX0 } from './x0clip';
 
 /** The noise network: eps for a batch of B rows. */
 export interface NoiseModel {
@@ -83,6 +84,8 @@ export interface SampleOptions {
   trace?: boolean;
   /** Rows per network call (default: all B at once). */
   maxBatch?: number;
+  /** Pose-space x0 clipping: one radius per non-root joint (x0clip.ts `clipRadius`); absent = off. */
+  clipRadius?: ArrayLike<number>;
 }
 
 export interface SampleResult {
@@ -128,11 +131,14 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
     const x0 = new Float64Array(B * LC);
     const sqT = Math.sqrt(abT), sq1T = Math.sqrt(1 - abT);
     for (let j = 0; j < x0.length; j++) x0[j] = (x[j] - sq1T * eps[j]) / sqT; // Eq. 4
+    // with clipping, DDIM steps along the clipped estimate: eps re-derived from it
+    const epsStep: ArrayLike<number> = o.clipRadius && clipX0(dct, x0, C, B, o.clipRadius) > 0
+      ? Float64Array.from(x0, (v, j) => (x[j] - sqT * v) / sq1T) : eps;
     const masks = problems.map((p) => (p.lateMask && t <= lateT ? p.lateMask : p.mask));
     const next = new Float64Array(B * LC);
     if (kind === 'ddim') {
       const a = Math.sqrt(abP), s = Math.sqrt(1 - abP);
-      for (let j = 0; j < next.length; j++) next[j] = a * x0[j] + s * eps[j];
+      for (let j = 0; j < next.length; j++) next[j] = a * x0[j] + s * epsStep[j];
     } else {
       for (let b = 0; b < B; b++) mergeSpectrum(masks[Math.floor(b / K)], x0, yKnown, b * LC, b * LC, diff);
       const aS = sqT, sS = sq1T, aT = Math.sqrt(abP), sT = Math.sqrt(1 - abP);

@@ -4,10 +4,12 @@
  *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp]
  *     [--grid uniform|linear|quadratic|signal] [--seed 0]
  *     [--start F[,F2,...]] [--mode predict|switch|control] [--target <file.json|file.bvh>]
- *     [--parts left_arm,right_leg,...] [--backend node|wasm]
+ *     [--parts left_arm,right_leg,...] [--backend node|wasm] [--x0-clip on|off]
  * --start: first frame of each observation window, counted at the model's fps.
  * --grid: the time grid of the steps (default: the manifest's default_grid, else uniform);
  *   uniform takes a divisor of noise_steps, linear, quadratic and signal any count up to 990 (of 1000).
+ * --x0-clip: the manifest's pose-space x0 clipping (on, its default when the manifest has x0_clip) or
+ *   none (off: the reference sampler).
  * Errors: exit code 1 and one line naming the problem.
  */
 import { existsSync, readFileSync, writeFileSync } from 'node:fs';
@@ -26,9 +28,9 @@ import { importBvhClip, exportBvh } from './bvh-io';
 
 class CliError extends Error {}
 
-const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic|signal] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm]';
+const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic|signal] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm] [--x0-clip on|off]';
 
-const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend'];
+const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend', 'x0-clip'];
 
 export function parseArgs(argv: string[]): Record<string, string> {
   const [cmd, ...rest] = argv;
@@ -109,6 +111,10 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   if (!MODES.includes(mode)) throw new CliError(`--mode must be one of ${MODES.join(', ')}, got "${a.mode}"`);
   const sampler = (a.sampler ?? manifest.default_sampler) as SamplerKind;
   if (!SAMPLERS.includes(sampler)) throw new CliError(`--sampler must be one of ${SAMPLERS.join(', ')}`);
+  const clipArg = a['x0-clip'];
+  if (clipArg !== undefined && clipArg !== 'on' && clipArg !== 'off') throw new CliError(`--x0-clip must be on or off, got "${clipArg}"`);
+  if (clipArg === 'on' && ctx.clipRadius === null) throw new CliError(`--x0-clip on: the model's manifest has no x0_clip (and bone_lengths)`);
+  const x0Clip = clipArg !== 'off' && ctx.clipRadius !== null;
   const parts = a.parts ? a.parts.split(',').map((s) => s.trim()).filter(Boolean) : undefined;
   if (parts) for (const p of parts) if (!(p in manifest.groups)) throw new CliError(`unknown body part "${p}"; valid: ${Object.keys(manifest.groups).join(', ')}`);
   if (mode === 'control' && !parts?.length) throw new CliError('--mode control needs --parts');
@@ -147,11 +153,11 @@ export async function run(argv: string[], log: (s: string) => void = console.log
     ? { backend: 'wasm' as const, executionProviders: ['wasm'], threads: 1, reason: 'onnxruntime-web (WASM) in Node' }
     : { backend: 'cpu' as const, executionProviders: ['cpu'], threads: 2, reason: 'onnxruntime-node' };
   const model = await createNoiseModel(ort, bytes, manifest, choice);
-  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, grid, seed });
+  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, grid, seed, x0Clip });
   await model.release();
 
   const S = J * 3;
-  const out = predictionJson(manifest, { mode, sampler, steps, grid, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
+  const out = predictionJson(manifest, { mode, sampler, steps, grid, x0Clip: x0Clip ? manifest.x0_clip! : null, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
     const root = rootAt(clip.data, s0 + H - 1, J);
     const world = new Float32Array(K * N * S);
     for (let k = 0; k < K; k++) world.set(fromModelSpace(res.motion, N, J, root, (wi * K + k) * N * ctx.C), k * N * S);

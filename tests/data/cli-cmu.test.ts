@@ -22,18 +22,18 @@ describe.skipIf(!files.length)('CLI on CMU BVH files', () => {
   const man = parseManifest(JSON.parse(readFileSync(manPath, 'utf8')));
   it.each(files)('%s: predicts JSON with plausible samples', async (f) => {
     const o = join(out, `${f}.json`);
-    // the reference's uniform grid: on these out-of-distribution clips the H36M default (linear grid)
-    // is less robust (75_02: joints up to 2.6-2.8 m from the root on the linear grid at 8-10 steps vs
-    // 1.6 m on the uniform grid at 10): a known limitation, in the README
-    await run(['predict', '--input', join(dir, f), '--out', o, '--samples', '3', '--steps', '10', '--grid', 'uniform', '--start', '1'], () => undefined);
+    // the manifest's defaults (DDIM 5, signal grid, x0 clipping). Without the clipping these
+    // out-of-distribution clips blew up on the grids that start at t = 991 (75_02: joints 2.7-2.9 m
+    // from the root at 5 signal / 8 linear steps, 1.6 m on the uniform grid); with it, 1.2-1.4 m
+    await run(['predict', '--input', join(dir, f), '--out', o, '--samples', '3', '--start', '1'], () => undefined);
     const res = JSON.parse(readFileSync(o, 'utf8'));
     const w = res.windows[0];
     expect(w.samples.length).toBe(3);
     expect(w.samples[0].length).toBe(man.t_his + man.t_pred);
-    // every predicted joint stays within 2.5 m of the root and is finite
+    // every predicted joint stays within 1.6 m of the root (a wrist's clip radius is 1.35 m) and is finite
     for (const s of w.samples) for (const fr of s) for (const p of fr) {
       expect(p.every(Number.isFinite)).toBe(true);
-      expect(Math.hypot(p[0] - fr[0][0], p[1] - fr[0][1], p[2] - fr[0][2])).toBeLessThan(2.5);
+      expect(Math.hypot(p[0] - fr[0][0], p[1] - fr[0][1], p[2] - fr[0][2])).toBeLessThan(1.6);
     }
     // the observed frames come back in the sample (DCT-completion) up to the L = 20 truncation,
     // which smooths fast motions (running, basketball) by a few cm; the root is held, so compare

@@ -13,7 +13,7 @@ import torch
 
 from conftest import FIXTURES, ROOT, build_net
 from export.data import BONE_LENGTHS, GROUPS, SKELETONS
-from export.diffusion import Completion, TorchDCT, cosine_alpha_bar, sample_ddim
+from export.diffusion import Completion, TorchDCT, clip_radius, cosine_alpha_bar, sample_ddim
 from export.model import count_parameters
 from export.samplers import sample_dpmpp_2m
 
@@ -170,7 +170,8 @@ def test_traces_exist():
     names = {p.stem for p in TRACES}
     assert names == {f"{s}-{m}" for s in ("ddim", "dpmpp") for m in ("predict", "switch", "control")} | {
         "dpmpp-switch-quadratic", "ddim-control-quadratic", "ddim-predict-linear", "ddim-switch-linear",
-        "dpmpp-control-linear"}
+        "dpmpp-control-linear", "ddim-predict-signal", "ddim-control-signal", "dpmpp-switch-signal",
+        "ddim-predict-signal-clip", "dpmpp-control-signal-clip"}
 
 
 @pytest.mark.parametrize("path", TRACES, ids=[p.stem for p in TRACES])
@@ -213,12 +214,16 @@ def test_trace_replays_with_tiny_onnx(path):
     comp = Completion(dct.forward(rep(A["known_motion"])), rep(A["mask"]),
                       rep(A["late_mask"]) if "late_mask" in A else None, meta["late_t"])
     fn = {"ddim": sample_ddim, "dpmpp": sample_dpmpp_2m}[meta["sampler"]]
+    radius = None
+    if "x0_clip" in meta:
+        tiny = json.loads((FIXTURES / "tiny.json").read_text())
+        radius = torch.tensor(clip_radius(tiny["parents"], tiny["bone_lengths"], meta["x0_clip"]), dtype=torch.float64)
     rec = []
     with torch.no_grad():
         y = fn(OrtNet(FIXTURES / "tiny.onnx"), rep(A["cond"]), torch.from_numpy(A["cond_mask"].copy()), comp,
                cosine_alpha_bar(1000), meta["steps"], torch.from_numpy(A["x_T"].astype(np.float64)),
                torch.from_numpy(A["noise"].astype(np.float64)), dct.dct_L, dct.idct_L, callback=rec.append,
-               grid=meta.get("grid", "uniform"))
+               grid=meta.get("grid", "uniform"), clip_radius=radius)
     assert [r["t"] for r in rec] == meta["timesteps"]
     for k in ("eps", "x0", "x", "known", "unknown"):
         got = np.stack([r[k].numpy() for r in rec])

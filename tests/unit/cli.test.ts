@@ -105,6 +105,26 @@ describe('cli predict', () => {
     // its default 12 steps do not fit --grid uniform: the error says where the 12 came from
     await expect(run(['predict', '--input', input, '--out', out, '--model', lin, '--grid', 'uniform'], quiet)).rejects.toThrow(/--steps must divide 1000, got 12 \(the model's default, for its linear grid\): pass --steps/);
   });
+  it('clips x0 as the manifest says, records it, and --x0-clip off samples as the reference', async () => {
+    const input = writeJson('clip.json', 150, 50);
+    const out = join(dir, 'clip-out.json');
+    const clipped = join(dir, 'tiny-clip.json');
+    // a small margin, so that the clip acts on the random tiny net
+    writeFileSync(clipped, JSON.stringify({ ...JSON.parse(readFileSync(MODEL, 'utf8')), x0_clip: 1 }));
+    copyFileSync(join(FIXTURES, man.onnx), join(dir, man.onnx));
+    const args = ['predict', '--input', input, '--out', out, '--samples', '2', '--steps', '10', '--seed', '3'];
+    await run([...args, '--model', clipped], quiet);
+    const on = JSON.parse(readFileSync(out, 'utf8'));
+    await run([...args, '--model', clipped, '--x0-clip', 'off'], quiet);
+    const off = JSON.parse(readFileSync(out, 'utf8'));
+    await run([...args, '--model', MODEL], quiet);
+    const plain = JSON.parse(readFileSync(out, 'utf8'));
+    expect([on.x0_clip, off.x0_clip, plain.x0_clip]).toEqual([1, null, null]);
+    expect(off.windows[0].samples).toEqual(plain.windows[0].samples);          // off = no x0_clip in the manifest
+    expect(on.windows[0].samples[0][124]).not.toEqual(off.windows[0].samples[0][124]);
+    await expect(run([...args, '--model', MODEL, '--x0-clip', 'on'], quiet)).rejects.toThrow(/--x0-clip on: the model's manifest has no x0_clip/);
+    await expect(run([...args, '--model', clipped, '--x0-clip', 'maybe'], quiet)).rejects.toThrow(/--x0-clip must be on or off, got "maybe"/);
+  });
   const bad: [string, string[], RegExp][] = [
     ['short input', ['--input', 'SHORT'], /needs 25/],
     ['unknown part', ['--input', 'LONG', '--mode', 'control', '--parts', 'tail'], /unknown body part "tail"/],

@@ -14,6 +14,8 @@ export interface Trace {
   timesteps: number[];
   late_t: number;
   grid: 'uniform' | 'quadratic' | 'linear' | 'signal';
+  /** Pose-space x0 clipping margin of the trace, if it clips. */
+  x0_clip?: number;
   arrays: Record<string, { data: Float32Array; shape: number[] }>;
 }
 

@@ -8,6 +8,7 @@ import * as ort from 'onnxruntime-web';
 import { createNoiseModel, type OrtNoiseModel } from '../../src/ort';
 import { buildProblem, modelContext, type ModelContext } from '../../src/predict';
 import { sample, type StepInfo } from '../../src/sampler';
+import { clipRadius } from '../../src/x0clip';
 import { loadTrace, maxAbsDiff, tinyBytes, tinyManifest } from './fixtures';
 
 const TOL = 1e-4;
@@ -20,7 +21,7 @@ beforeAll(async () => {
   model = await createNoiseModel(ort as never, tinyBytes(), m, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' });
 });
 
-const cases = [...['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`)), 'dpmpp-switch-quadratic', 'ddim-control-quadratic', 'ddim-predict-linear', 'ddim-switch-linear', 'dpmpp-control-linear', 'ddim-predict-signal', 'ddim-control-signal', 'dpmpp-switch-signal'];
+const cases = [...['ddim', 'dpmpp'].flatMap((s) => ['predict', 'switch', 'control'].map((m) => `${s}-${m}`)), 'dpmpp-switch-quadratic', 'ddim-control-quadratic', 'ddim-predict-linear', 'ddim-switch-linear', 'dpmpp-control-linear', 'ddim-predict-signal', 'ddim-control-signal', 'dpmpp-switch-signal', 'ddim-predict-signal-clip', 'dpmpp-control-signal-clip'];
 
 describe.each(cases)('trace %s', (name) => {
   it('matches the Python reference at every step (eps, x0, known, unknown, sample)', async () => {
@@ -36,12 +37,18 @@ describe.each(cases)('trace %s', (name) => {
     if (A.late_mask) expect(maxAbsDiff(problem.lateMaskTime!, A.late_mask.data)).toBe(0);
     expect(Array.from(A.cond_mask.data)).toContain(0); // one sample runs unconditioned
     const steps: StepInfo[] = [];
-    const res = await sample({
+    const clip = tr.x0_clip === undefined ? undefined : clipRadius(ctx.manifest.parents, ctx.manifest.bone_lengths!, tr.x0_clip);
+    const opts = {
       model, dct: ctx.dct, C, alphaBar: ctx.alphaBar, problems: [problem], samples: K, steps: tr.steps,
       sampler: tr.sampler, grid: tr.grid, condMask: A.cond_mask.data, lateT: tr.late_t, trace: true,
-      noise: { initial: () => A.x_T.data, step: (n) => A.noise.data.subarray(n * K * LC, (n + 1) * K * LC) },
-      onStep: (s) => { steps.push(s); },
-    });
+      noise: { initial: () => A.x_T.data, step: (n: number) => A.noise.data.subarray(n * K * LC, (n + 1) * K * LC) },
+    };
+    const res = await sample({ ...opts, clipRadius: clip, onStep: (s) => { steps.push(s); } });
+    if (clip) {
+      // the clip acted: without it the same noise gives another sample
+      const free = await sample({ ...opts, trace: false });
+      expect(maxAbsDiff(free.motion, res.motion)).toBeGreaterThan(1e-2);
+    }
     expect(steps.map((s) => s.t)).toEqual(tr.timesteps);
     let worst = 0;
     for (let n = 0; n < tr.steps; n++) {
