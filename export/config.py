@@ -146,7 +146,7 @@ _register(Preset(
     # mod_train = 1.0 the net never learns the unconditioned case, and those
     # samples are far off (measured: ADE 0.70 vs 0.23 conditioned, K=50, every
     # 5th window at 13.7k iterations). The web model always conditions.
-    mod_test=1.0, default_steps=10, late_t=0,
+    mod_test=1.0, default_steps=10, late_t=0, x0_clip=1.15,
     notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
