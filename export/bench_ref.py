@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from .config import get_preset
-from .diffusion import Completion, TorchDCT, completion_inputs, cosine_alpha_bar, pad_observation, sample_ddim
+from .diffusion import Completion, TorchDCT, clip_radius, completion_inputs, cosine_alpha_bar, pad_observation, sample_ddim
 from .samplers import sample_dpmpp_2m
 from .onnx_export import torch_from_onnx
 
@@ -23,7 +23,8 @@ from .onnx_export import torch_from_onnx
 CONFIGS = ([(K, s, "ddim", "uniform") for K in (1, 10, 50) for s in (100, 20, 10)]
            + [(10, 50, "ddim", "uniform"), (10, 5, "ddim", "uniform")]
            + [(10, s, "dpmpp", "uniform") for s in (20, 10, 5)]
-           + [(10, s, "ddim", "linear") for s in (20, 15, 12, 10, 8)] + [(10, 10, "dpmpp", "linear")])
+           + [(10, s, "ddim", "linear") for s in (20, 15, 12, 10, 8)] + [(10, 10, "dpmpp", "linear")]
+           + [(10, s, "ddim", "signal") for s in (8, 6, 5, 4)])
 
 
 def key(K: int, steps: int, sampler: str, grid: str = "uniform") -> str:
@@ -51,6 +52,9 @@ def main(argv=None) -> int:
     dct = TorchDCT(N, L)
     ab = cosine_alpha_bar(preset.noise_steps)
     obs = synthetic_observation(H, C)
+    # the manifest's x0 clipping, as the app samples
+    radius = (torch.tensor(clip_radius(man["parents"], man["bone_lengths"], man["x0_clip"]), dtype=torch.float32)
+              if man.get("x0_clip") else None)
     known, mask, _ = completion_inputs(obs, N)
     only = set(args.configs.split(",")) if args.configs else None
     for K, steps, sampler, grid in CONFIGS:
@@ -73,7 +77,7 @@ def main(argv=None) -> int:
             x_T = torch.randn((K, L, C), generator=g)
             z = torch.randn((s, K, L, C), generator=g)
             with torch.inference_mode():
-                fn(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L, grid=grid)
+                fn(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L, grid=grid, clip_radius=radius)
 
         run(5)   # warm-up
         spent["net"] = 0.0

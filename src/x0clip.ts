@@ -5,7 +5,7 @@
  * from blowing up at the high-noise steps, where x0 = (x - sqrt(1 - ab) eps) / sqrt(ab)
  * divides by sqrt(ab) = 0.0125 at t = 991. Port of export/diffusion.py `clip_radius`, `clip_x0`.
  */
-import { type Dct, dctForward, dctInverse } from './dct';
+import type { Dct } from './dct';
 
 /** Per non-root joint: margin x the length of its bone chain to the root (metres). */
 export function clipRadius(parents: ArrayLike<number>, boneLengths: ArrayLike<number>, margin: number): Float64Array {
@@ -26,30 +26,55 @@ export function clipRadius(parents: ArrayLike<number>, boneLengths: ArrayLike<nu
  * (row, frame, joint) points were pulled in. A spectrum with nothing to clip is left untouched.
  */
 export function clipX0(dct: Dct, x0: Float64Array, C: number, B: number, radius: ArrayLike<number>): number {
-  const { N, L } = dct;
+  const { N, L, inv, fwd } = dct;
   const J = C / 3;
   if (radius.length !== J) throw new RangeError(`clip radius must have ${J} entries, got ${radius.length}`);
+  // |pose_j(f)| <= max|D^-1| * sum_k |y_kj|: joints under that bound cannot need clipping, and the
+  // DCT acts on each channel on its own, so only the joints over it are transformed (3 columns each)
+  let maxInv = 0;
+  for (let i = 0; i < inv.length; i++) maxInv = Math.max(maxInv, Math.abs(inv[i]));
   let clipped = 0;
-  const pose = new Float64Array(N * C);
+  const px = new Float64Array(N), py = new Float64Array(N), pz = new Float64Array(N);
   for (let b = 0; b < B; b++) {
-    const spec = x0.subarray(b * L * C, (b + 1) * L * C);
-    dctInverse(dct, spec, C, 1, pose);
-    let any = false;
-    for (let f = 0; f < N; f++) {
-      for (let j = 0; j < J; j++) {
-        const o = f * C + 3 * j;
-        const d = Math.hypot(pose[o], pose[o + 1], pose[o + 2]);
-        if (d > radius[j]) {
-          const s = radius[j] / d;
-          pose[o] *= s;
-          pose[o + 1] *= s;
-          pose[o + 2] *= s;
-          clipped++;
-          any = true;
+    const so = b * L * C;
+    for (let j = 0; j < J; j++) {
+      const cj = so + 3 * j;
+      let bound = 0;
+      for (let k = 0; k < L; k++) {
+        const o = cj + k * C;
+        bound += Math.sqrt(x0[o] * x0[o] + x0[o + 1] * x0[o + 1] + x0[o + 2] * x0[o + 2]);
+      }
+      const r = radius[j];
+      if (bound * maxInv <= r) continue;
+      let hit = false;
+      for (let i = 0; i < N; i++) {
+        let ax = 0, ay = 0, az = 0;
+        for (let k = 0; k < L; k++) {
+          const w = inv[i * L + k], o = cj + k * C;
+          ax += w * x0[o];
+          ay += w * x0[o + 1];
+          az += w * x0[o + 2];
         }
+        const d2 = ax * ax + ay * ay + az * az;
+        if (d2 > r * r) {
+          const sc = r / Math.sqrt(d2);
+          ax *= sc; ay *= sc; az *= sc;
+          clipped++;
+          hit = true;
+        }
+        px[i] = ax; py[i] = ay; pz[i] = az;
+      }
+      if (!hit) continue;
+      for (let k = 0; k < L; k++) {
+        let sx = 0, sy = 0, sz = 0;
+        for (let i = 0; i < N; i++) {
+          const w = fwd[k * N + i];
+          sx += w * px[i]; sy += w * py[i]; sz += w * pz[i];
+        }
+        const o = cj + k * C;
+        x0[o] = sx; x0[o + 1] = sy; x0[o + 2] = sz;
       }
     }
-    if (any) spec.set(dctForward(dct, pose, C, 1));
   }
   return clipped;
 }
