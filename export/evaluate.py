@@ -24,7 +24,7 @@ from .config import DATASETS, get_preset
 from .data import DataError, load_protocol
 from .diffusion import GRIDS, clip_radius, time_grid
 from .metrics import summarize, window_metrics
-from .predict import predict_windows
+from .predict import iter_predict_windows
 
 
 class OrtNet:
@@ -83,15 +83,21 @@ def evaluate(args) -> dict:
             radius = clip_radius(man.get("parents") or SKELETONS[args.dataset][1],
                                  man.get("bone_lengths") or BONE_LENGTHS[args.dataset], clip)
         net = OrtNet(model, args.threads)
-        samples = predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
-                                  sampler=args.sampler, batch_windows=args.batch_windows,
-                                  mod_test=man.get("mod_test", preset.mod_test), grid=args.grid,
-                                  clip_radius=radius)
-        preds = samples[:, :, H:]
+        # scored batch by batch (the same noise streams as predict_windows), not held whole
+        rows, metric_s = [], 0.0
+        for s, batch in iter_predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
+                                             sampler=args.sampler, batch_windows=args.batch_windows,
+                                             mod_test=man.get("mod_test", preset.mod_test), grid=args.grid,
+                                             clip_radius=radius):
+            tm = time.time()
+            rows += [window_metrics(batch[i, :, H:], proto.windows[s + i, H:], proto.mm_gt[s + i])
+                     for i in range(batch.shape[0])]
+            metric_s += time.time() - tm
         row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=args.sampler,
                    grid=args.grid, x0_clip=clip, seed=args.seed)
-    gen_s = time.time() - t0
-    rows = [window_metrics(preds[w], proto.windows[w, H:], proto.mm_gt[w]) for w in range(len(preds))]
+    gen_s = time.time() - t0 - (0.0 if args.baseline == "zero" else metric_s)
+    if args.baseline == "zero":
+        rows = [window_metrics(preds[w], proto.windows[w, H:], proto.mm_gt[w]) for w in range(len(preds))]
     res = summarize(rows)
     if args.baseline == "zero":
         res["APD"] = 0.0

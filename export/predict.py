@@ -2,7 +2,7 @@
 network call (the paper's "parallelized" evaluation)."""
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Callable, Iterator, Optional
 
 import numpy as np
 import torch
@@ -19,7 +19,21 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
                     seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
                     mod_test: Optional[float] = None, grid: str = "uniform",
                     clip_radius: Optional[np.ndarray] = None) -> np.ndarray:
-    """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included).
+    """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included);
+    the batches of `iter_predict_windows`, put together."""
+    out = np.empty((obs.shape[0], K, preset.dataset.n_frames, obs.shape[2]), np.float32)
+    for s, batch in iter_predict_windows(net, preset, obs, K, steps, seed, sampler, batch_windows, mod_test, grid,
+                                         clip_radius):
+        out[s:s + batch.shape[0]] = batch
+    return out
+
+
+def iter_predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
+                         seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
+                         mod_test: Optional[float] = None, grid: str = "uniform",
+                         clip_radius: Optional[np.ndarray] = None) -> Iterator[tuple[int, np.ndarray]]:
+    """Yields (first window, samples [Wb, K, N, C]) per batch of windows, so a caller can
+    score a large test set without holding every sample (the full H36M set is 5.9 GB).
 
     Conditioning is used per window ("per sampling call") with probability mod_test.
     clip_radius [J]: pose-space x0 clipping (the manifest's `x0_clip_radius`), None = off."""
@@ -30,7 +44,6 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
     mod_test = preset.mod_test if mod_test is None else mod_test
     g = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    out = np.empty((obs.shape[0], K, N, obs.shape[2]), np.float32)
     clip = None if clip_radius is None else torch.tensor(np.asarray(clip_radius), dtype=torch.float32)
     for s in range(0, obs.shape[0], batch_windows):
         o = obs[s:s + batch_windows]
@@ -59,5 +72,4 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
                                     clip_radius=clip)
             else:
                 raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
-        out[s:s + Wb] = dct.inverse(y).reshape(Wb, K, N, -1).numpy()
-    return out
+        yield s, dct.inverse(y).reshape(Wb, K, N, -1).numpy()

@@ -319,3 +319,31 @@ def test_bone_lengths_h36m(h36m_protocol):
 @pytest.mark.data
 def test_bone_lengths_humaneva(humaneva_protocol):
     _check_bone_lengths("humaneva", humaneva_protocol[0])
+
+
+@pytest.mark.data
+def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
+    """export.evaluate scores each batch of windows as it comes (to keep the full H36M set in
+    memory budget); its numbers are those of scoring all samples at once."""
+    import types
+
+    from export.config import get_preset
+    from export.evaluate import OrtNet, evaluate
+    from export.predict import predict_windows
+    model = ROOT / "public" / "models" / "humaneva-web.onnx"
+    args = types.SimpleNamespace(model=str(model), dataset="humaneva", samples=4, steps=5, sampler="ddim",
+                                 grid="uniform", every=20, baseline=None, seed=3, threads=1, batch_windows=3,
+                                 data=None, x0_clip=0)
+    row = evaluate(args)
+    _, proto = humaneva_protocol
+    sub = proto.subset(20)
+    H = sub.cfg.t_his
+    s = predict_windows(OrtNet(model, 1), get_preset("humaneva-web"), sub.windows[:, :H], 4, 5, seed=3,
+                        batch_windows=3, mod_test=1.0)
+    whole = summarize([window_metrics(s[w, :, H:], sub.windows[w, H:], sub.mm_gt[w]) for w in range(len(s))])
+    assert row["windows"] == len(sub.windows) == 10
+    for k in ("APD", "ADE", "FDE", "MMADE", "MMFDE"):
+        assert row[k] == pytest.approx(whole[k], abs=1e-9), k
+    zero = evaluate(types.SimpleNamespace(model=None, dataset="humaneva", every=1, baseline="zero", data=None))
+    for k, v in ZERO_VELOCITY["humaneva"].items():
+        assert zero[k] == pytest.approx(v, abs=1e-4)

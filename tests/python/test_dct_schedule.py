@@ -190,3 +190,13 @@ def test_unknown_grid_lists_valid_ones():
     from export.diffusion import time_grid
     with pytest.raises(ValueError, match="linear"):
         time_grid(10, 1000, "cubic")
+
+
+def test_grid_sweep_power_family_contains_linear_and_quadratic():
+    from export.diffusion import time_grid
+    from export.grid_sweep import power_grid
+    for s in (5, 8, 12):
+        assert power_grid(s, 1.0)[0].tolist() == time_grid(s, 1000, "linear")[0].tolist()
+        assert power_grid(s, 2.0)[0].tolist() == time_grid(s, 1000, "quadratic")[0].tolist()
+    t = power_grid(8, 0.6)[0]
+    assert t[-1] == 991 and np.all(np.diff(t) > 0) and t[0] > time_grid(8, 1000, "linear")[0][0]
