@@ -29,23 +29,27 @@ export function clipX0(dct: Dct, x0: Float64Array, C: number, B: number, radius:
   const { N, L, inv, fwd } = dct;
   const J = C / 3;
   if (radius.length !== J) throw new RangeError(`clip radius must have ${J} entries, got ${radius.length}`);
-  // |pose_j(f)| <= max|D^-1| * sum_k |y_kj|: joints under that bound cannot need clipping, and the
-  // DCT acts on each channel on its own, so only the joints over it are transformed (3 columns each)
-  let maxInv = 0;
-  for (let i = 0; i < inv.length; i++) maxInv = Math.max(maxInv, Math.abs(inv[i]));
+  // |pose_j(f)| <= max|D^-1[:, 0]| |y_0j| + max|D^-1[:, 1:]| sum_{k>=1} |y_kj| (the mean pose plus the
+  // motion around it): joints under that bound cannot need clipping, and the DCT acts on each channel
+  // on its own, so only the joints over it are transformed (3 columns each)
+  let maxInv0 = 0, maxInv = 0;
+  for (let i = 0; i < N; i++) {
+    maxInv0 = Math.max(maxInv0, Math.abs(inv[i * L]));
+    for (let k = 1; k < L; k++) maxInv = Math.max(maxInv, Math.abs(inv[i * L + k]));
+  }
   let clipped = 0;
   const px = new Float64Array(N), py = new Float64Array(N), pz = new Float64Array(N);
   for (let b = 0; b < B; b++) {
     const so = b * L * C;
     for (let j = 0; j < J; j++) {
       const cj = so + 3 * j;
-      let bound = 0;
-      for (let k = 0; k < L; k++) {
+      let rest = 0;
+      for (let k = 1; k < L; k++) {
         const o = cj + k * C;
-        bound += Math.sqrt(x0[o] * x0[o] + x0[o + 1] * x0[o + 1] + x0[o + 2] * x0[o + 2]);
+        rest += Math.sqrt(x0[o] * x0[o] + x0[o + 1] * x0[o + 1] + x0[o + 2] * x0[o + 2]);
       }
       const r = radius[j];
-      if (bound * maxInv <= r) continue;
+      if (maxInv0 * Math.sqrt(x0[cj] * x0[cj] + x0[cj + 1] * x0[cj + 1] + x0[cj + 2] * x0[cj + 2]) + maxInv * rest <= r) continue;
       let hit = false;
       for (let i = 0; i < N; i++) {
         let ax = 0, ay = 0, az = 0;
