@@ -24,7 +24,12 @@ def ade_fde(pred: np.ndarray, gt: np.ndarray) -> tuple[float, float]:
 
 def mm_ade_fde(pred: np.ndarray, mm: np.ndarray) -> tuple[float, float]:
     """The same against each multimodal future mm [M, F, C], averaged over them."""
-    dist = np.linalg.norm(pred[None].astype(np.float64) - mm[:, None].astype(np.float64), axis=3)  # [M, K, F]
+    p = pred.astype(np.float64).transpose(1, 0, 2)                  # [F, K, C]
+    g = mm.astype(np.float64).transpose(1, 0, 2)                    # [F, M, C]
+    # |g - p|^2 = |g|^2 + |p|^2 - 2 g.p, one batched matrix product per frame instead of an
+    # [M, K, F, C] difference (the full H36M set: 20 min of scoring -> about 1)
+    sq = (g ** 2).sum(2)[:, :, None] + (p ** 2).sum(2)[:, None, :] - 2 * (g @ p.transpose(0, 2, 1))
+    dist = np.sqrt(np.maximum(sq, 0)).transpose(1, 2, 0)            # [M, K, F]
     return float(dist.mean(2).min(1).mean()), float(dist[:, :, -1].min(1).mean())
 
 

@@ -84,3 +84,18 @@ def test_metrics_match_direct_computation_on_random_inputs():
     flat = pred.reshape(5, -1).astype(np.float64)
     pair = [np.linalg.norm(flat[i] - flat[j]) for i in range(5) for j in range(5) if i != j]
     assert apd(pred) == pytest.approx(np.mean(pair), rel=1e-7)   # Gram-matrix form: ~1e-9 rounding
+
+
+def test_mm_ade_fde_equals_the_direct_definition():
+    """The batched |g|^2 + |p|^2 - 2 g.p form gives the per-frame L2 distances of the definition."""
+    from export.metrics import mm_ade_fde
+    rng = np.random.default_rng(4)
+    pred = rng.normal(size=(7, 12, 9)).astype(np.float32)
+    for M in (1, 5):
+        mm = (pred[2][None] + 0.1 * rng.normal(size=(M, 12, 9))).astype(np.float32)
+        d = np.linalg.norm(pred[None].astype(np.float64) - mm[:, None].astype(np.float64), axis=3)   # [M, K, F]
+        want = (d.mean(2).min(1).mean(), d[:, :, -1].min(1).mean())
+        assert np.allclose(mm_ade_fde(pred, mm), want, atol=1e-12)
+    # a future that is one of the samples is at distance 0 from it, not at rounding noise
+    ade, fde = mm_ade_fde(pred, pred[3][None])
+    assert ade < 1e-6 and fde < 1e-6
