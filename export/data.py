@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -123,14 +124,40 @@ def test_windows(test: dict[str, np.ndarray], n_frames: int, step: int) -> np.nd
     return np.stack(out).astype(np.float32)
 
 
-def multimodal_gt(windows: np.ndarray, t_his: int, threshold: float) -> list[np.ndarray]:
-    """For each window, the futures [M, F, C] of all windows (itself included) whose
-    pose at frame H-1 lies within `threshold` (L2 over the C values) of its own."""
+def multimodal_index(windows: np.ndarray, t_his: int, threshold: float) -> list[np.ndarray]:
+    """For each window, the indices of all windows (itself included) whose pose at frame
+    H-1 lies within `threshold` (L2 over the C values) of its own."""
     start = windows[:, t_his - 1, :].astype(np.float64)
     sq = (start ** 2).sum(1)
     d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * start @ start.T, 0.0)
     d = np.sqrt(d2)
-    return [windows[np.nonzero(d[i] < threshold)[0], t_his:, :] for i in range(len(windows))]
+    return [np.nonzero(d[i] < threshold)[0] for i in range(len(windows))]
+
+
+class MultimodalGT(Sequence):
+    """The multimodal ground truth as indices into one array of futures: item i is the
+    futures [M, F, C] of window i's neighbours, gathered when asked for. Holding the copies
+    instead took about 9 GB on the H36M test set (4938 windows, up to hundreds of neighbours each)."""
+
+    def __init__(self, futures: np.ndarray, index: list[np.ndarray]):
+        self.futures, self.index = futures, index
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return MultimodalGT(self.futures, self.index[i])
+        return self.futures[self.index[i]]
+
+    def subset(self, idx) -> "MultimodalGT":
+        return MultimodalGT(self.futures, [self.index[i] for i in idx])
+
+
+def multimodal_gt(windows: np.ndarray, t_his: int, threshold: float) -> MultimodalGT:
+    """For each window, the futures [M, F, C] of all windows (itself included) whose
+    pose at frame H-1 lies within `threshold` (L2 over the C values) of its own."""
+    return MultimodalGT(windows[:, t_his:, :], multimodal_index(windows, t_his, threshold))
 
 
 class TrainSampler:
@@ -176,11 +203,11 @@ class Protocol:
     """Everything evaluation needs for one dataset."""
     cfg: DatasetConfig
     windows: np.ndarray              # [W, N, C]
-    mm_gt: list[np.ndarray]          # per window [M, F, C]
+    mm_gt: MultimodalGT              # per window [M, F, C]
 
     def subset(self, every: int) -> "Protocol":
         idx = np.arange(0, len(self.windows), every)
-        return Protocol(self.cfg, self.windows[idx], [self.mm_gt[i] for i in idx])
+        return Protocol(self.cfg, self.windows[idx], self.mm_gt.subset(idx))
 
 
 def load_protocol(cfg: DatasetConfig, override=None) -> tuple[dict[str, list[np.ndarray]], Protocol]:

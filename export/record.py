@@ -50,7 +50,33 @@ def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
         "learning_curve": [{k: c[k] for k in ("it", "ADE", "FDE", "windows", "K", "steps")} for c in curve],
         "notes": notes,
         **_continued(cfg),
+        "lineage": lineage(preset_name, loss),
     }
+
+
+def lineage(preset_name: str, loss: list[dict]) -> list[dict]:
+    """The run's whole chain of schedules, oldest first: each preset in the train.init_from chain
+    with the iterations it covered and the cumulative wall-clock hours at its end (a continued run's
+    log starts with its parent's rows, so the chain's hours are read from the one log)."""
+    from .config import get_preset
+    chain, name = [], preset_name
+    while name:
+        tc = get_preset(name).train
+        chain.append((name, tc))
+        name = tc.init_from
+    hours = {r["it"]: r["wall_h"] for r in loss}
+    out, start = [], 0
+    for name, tc in reversed(chain):
+        end = max(hours) if name == preset_name else None
+        nxt = [c for n, c in chain if c.init_from == name]
+        if nxt:
+            end = nxt[0].restart
+        out.append({"preset": name, "from": start, "to": end,
+                    "wall_clock_hours": round(hours[end], 3) if end in hours else None,
+                    "lr": tc.lr, "warmup": tc.warmup,
+                    "milestones": [m * tc.iters_per_epoch + tc.restart for m in tc.milestones]})
+        start = end
+    return out
 
 
 def _continued(cfg: dict) -> dict:
@@ -73,6 +99,12 @@ def markdown(rec: dict) -> str:
                 f"{json.dumps(rec['continued_from']['config'])}; then this preset's schedule, whose warm-up and "
                 f"milestones count from iteration {rec['config'].get('restart')}"] if rec.get("continued_from") else []),
              f"- optimiser and schedule: {json.dumps(rec['config'])}",
+             *(["- the chain of schedules (lr halved at the listed iterations; hours are cumulative):", "",
+                "| preset | iterations | lr | warm-up | halved at | wall clock at its end |",
+                "|---|---|---:|---:|---|---:|",
+                *[f"| {l['preset']} | {l['from']}-{l['to']} | {l['lr']:g} | {l['warmup']} | "
+                  f"{', '.join(str(m) for m in l['milestones'])} | {l['wall_clock_hours']} h |"
+                  for l in rec["lineage"]], ""] if len(rec.get("lineage", [])) > 1 else []),
              f"- final training loss (mean of the last 10 log points): {rec['final_loss']}", ""]
     if rec["notes"]:
         lines += [rec["notes"], ""]

@@ -93,6 +93,24 @@ def test_multimodal_gt_uses_frame_h_minus_1_and_includes_itself():
     assert [len(m) for m in multimodal_gt(win, H, 0.61)] == [3, 3, 3, 1]
 
 
+def test_protocol_subset_keeps_neighbours_from_the_whole_set():
+    """A subset's windows are every Nth, but their multimodal futures still come from all
+    windows (the neighbours of window 2 include windows 1 and 3, which the subset drops)."""
+    from export.config import DatasetConfig
+    from export.data import Protocol
+    H, F, C, W = 2, 3, 3, 6
+    win = np.zeros((W, H + F, C), np.float32)
+    win[:, H - 1, 0] = [0.0, 0.0, 0.1, 0.2, 5.0, 5.0]
+    win[:, H:] = np.arange(W, dtype=np.float32)[:, None, None]
+    proto = Protocol(DatasetConfig("toy", 50, H, F, 3, 2, 1, 0.5), win, multimodal_gt(win, H, 0.5))
+    sub = proto.subset(2)                                       # windows 0, 2, 4
+    np.testing.assert_array_equal(sub.windows, win[[0, 2, 4]])
+    assert [sorted(m[:, 0, 0].astype(int).tolist()) for m in sub.mm_gt] == [[0, 1, 2, 3], [0, 1, 2, 3], [4, 5]]
+    assert len(sub.mm_gt) == 3 and sub.mm_gt[1].shape == (4, F, C)
+    # the futures are held once: the multimodal ground truth is indices into one array
+    assert sub.mm_gt.futures.base is win or sub.mm_gt.futures.base is win.base
+
+
 def test_multimodal_gt_l2_over_whole_pose():
     # two joints differ by (0.3, 0, 0) and (0.4, 0, 0): L2 over the 6 values 0.5 (not < 0.5),
     # per-joint max 0.4 and mean 0.35 would both be < 0.5

@@ -78,3 +78,26 @@ def test_init_continued_refuses_a_wrong_parent(tmp_path, what, match):
 def test_init_from_is_refused_for_a_preset_that_starts_from_scratch(tmp_path, capsys):
     assert train_main(["--preset", "h36m-web", "--ckpt-dir", str(tmp_path / "run"), "--init-from", str(tmp_path)]) == 2
     assert "starts from scratch" in capsys.readouterr().err
+
+
+def test_record_lists_the_whole_chain_of_schedules(tmp_path):
+    """h36m-web-3 continues h36m-web-2, which continues h36m-web: the record names all three, with
+    the iterations each covered, its lr halvings in absolute iterations and the hours at its end."""
+    from export.record import lineage, markdown, record
+    run = tmp_path / "run"
+    run.mkdir()
+    rows = [{"it": it, "loss": 0.05, "lr": 1e-4, "it_s": 7.0, "wall_h": h}
+            for it, h in [(50, 0.01), (23_000, 1.5), (52_000, 3.2), (60_000, 3.6)]]
+    (run / "log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (run / "config.json").write_text(json.dumps({"preset": {"name": "h36m-web-3", "model": {}},
+                                                 "init_from": {"preset": "h36m-web-2", "it": 52_000, "wall_h": 3.2}}))
+    chain = lineage("h36m-web-3", rows)
+    assert [(l["preset"], l["from"], l["to"], l["wall_clock_hours"]) for l in chain] == [
+        ("h36m-web", 0, 23_000, 1.5), ("h36m-web-2", 23_000, 52_000, 3.2), ("h36m-web-3", 52_000, 60_000, 3.6)]
+    assert chain[1]["milestones"] == [37_000, 43_000, 47_000, 50_000] and chain[1]["lr"] == 4e-4
+    assert chain[2]["milestones"] == [70_000, 78_000, 84_000, 88_000]
+    md = markdown(record(run, "h36m-web-3"))
+    assert "| h36m-web-2 | 23000-52000 | 0.0004 | 300 | 37000, 43000, 47000, 50000 | 3.2 h |" in md
+    assert lineage("h36m-web", rows[:2]) == [{"preset": "h36m-web", "from": 0, "to": 23_000, "wall_clock_hours": 1.5,
+                                               "lr": 1e-3, "warmup": 500,
+                                               "milestones": [16_000, 19_000, 21_000, 22_000]}]
