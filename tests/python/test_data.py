@@ -365,3 +365,28 @@ def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
     zero = evaluate(types.SimpleNamespace(model=None, dataset="humaneva", every=1, baseline="zero", data=None))
     for k, v in ZERO_VELOCITY["humaneva"].items():
         assert zero[k] == pytest.approx(v, abs=1e-4)
+
+
+@pytest.mark.data
+@pytest.mark.parametrize("model_id", ["h36m-web", "humaneva-web"])
+def test_evaluate_reproduces_the_manifests_rows(model_id, capsys):
+    """The shipped manifests' measured rows come from `python -m export.evaluate` on the ONNX file:
+    its cheap rows (at most 60 windows) are re-run here with their recorded command, and give the
+    recorded numbers (to the 4 decimals the manifest keeps, with room for thread-count rounding)."""
+    import json
+    import shlex
+
+    from export.evaluate import main as evaluate_main
+    man = json.loads((ROOT / "public" / "models" / f"{model_id}.json").read_text())
+    rows = [r for r in man["metrics"] if r["windows"] <= 60]
+    assert rows, f"{model_id}.json has no row on a small subset to check"
+    for r in rows:
+        argv = shlex.split(r["command"])[3:]                 # after "python -m export.evaluate"
+        assert argv[argv.index("--model") + 1] == f"public/models/{model_id}.onnx"
+        argv[argv.index("--model") + 1] = str(ROOT / "public" / "models" / f"{model_id}.onnx")
+        capsys.readouterr()
+        assert evaluate_main(argv) == 0
+        got = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert got["windows"] == r["windows"] and got["steps"] == r["steps"] and got["grid"] == r["grid"]
+        for k in ("APD", "ADE", "FDE", "MMADE", "MMFDE"):
+            assert got[k] == pytest.approx(r[k], abs=3e-4), (r["command"], k)
