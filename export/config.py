@@ -138,6 +138,16 @@ _register(Preset(
           "(lr 2e-4 after a 300-iteration warm-up, halved at +18k, +26k, +32k and +36k), because the "
           "learning curve was still falling at 52k."))
 _register(Preset(
+    name="h36m-web-4", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=130_000, batch=64, lr=1e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(20, 28, 34, 38), gamma=0.5, mod_train=0.8, bf16=True,
+                      restart=90_000, init_from="h36m-web-3", eval_every=5000),
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
+    notes="h36m-web-3 continued: its 90k-iteration checkpoint, trained on to 130k with a fourth schedule "
+          "(lr 1e-4 after a 300-iteration warm-up, halved at +20k, +28k, +34k and +38k). The third "
+          "schedule's restart at 2e-4 cost about 8k iterations before the curve passed its start, so "
+          "this one restarts lower."))
+_register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(10, 14, 17, 19), gamma=0.5, mod_train=1.0, bf16=True,

@@ -97,7 +97,8 @@ def markdown(rec: dict) -> str:
              *([f"- iterations 0-{rec['continued_from']['iterations']}: the run of preset "
                 f"{rec['continued_from']['preset']} ({rec['continued_from']['wall_clock_hours']} h), schedule "
                 f"{json.dumps(rec['continued_from']['config'])}; then this preset's schedule, whose warm-up and "
-                f"milestones count from iteration {rec['config'].get('restart')}"] if rec.get("continued_from") else []),
+                f"milestones count from iteration {rec['config'].get('restart')}"]
+               if rec.get("continued_from") and len(rec.get("lineage", [])) <= 2 else []),
              f"- optimiser and schedule: {json.dumps(rec['config'])}",
              *(["- the chain of schedules (lr halved at the listed iterations; hours are cumulative):", "",
                 "| preset | iterations | lr | warm-up | halved at | wall clock at its end |",

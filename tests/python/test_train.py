@@ -101,3 +101,4 @@ def test_record_lists_the_whole_chain_of_schedules(tmp_path):
     assert lineage("h36m-web", rows[:2]) == [{"preset": "h36m-web", "from": 0, "to": 23_000, "wall_clock_hours": 1.5,
                                                "lr": 1e-3, "warmup": 500,
                                                "milestones": [16_000, 19_000, 21_000, 22_000]}]
+    assert "iterations 0-52000: the run of preset h36m-web-2" not in md    # the table says it right: 23000-52000
