@@ -67,7 +67,7 @@ function table(): void {
   const keys = [...new Set(rows.map((r) => configKey(r)))];
   const ref = runtimes.find((r) => r.startsWith('python'));
   const pad = (s: string, n: number) => s.padStart(n);
-  console.log(`\nmodel ${basename(manPath)}; one window (rows: K x steps, DDIM unless marked); whole prediction in ms (ratio to ${ref ?? 'PyTorch'}) [share of time outside the network]`);
+  console.log(`\nmodel ${basename(manPath)}; one window (rows: K x steps, DDIM unless marked); whole prediction in ms, median of 5 runs (ratio to ${ref ?? 'PyTorch'}) [share of time outside the network]`);
   console.log(pad('K x steps', 10) + runtimes.map((r) => pad(r, 30)).join(''));
   for (const k of keys) {
     let line = pad(k, 10);

@@ -47,7 +47,9 @@ export function syntheticObservation(m: Manifest): Float64Array {
   return x;
 }
 
-export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, K: number, steps: number, sampler: SamplerKind, grid: GridKind = 'uniform', reps = 1): Promise<BenchRow> {
+/** One row: the median over `reps` timed predictions (after a warm-up), so that a single slow run on a
+ *  shared machine does not make the row; the network's share is that of the median run. */
+export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, K: number, steps: number, sampler: SamplerKind, grid: GridKind = 'uniform', reps = 5): Promise<BenchRow> {
   let net = 0;
   const timed: NoiseModel = {
     async eps(x, t, c, cm, B) {
@@ -60,11 +62,17 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
   const ctx = modelContext(m);
   const observed = syntheticObservation(m);
   // warm-up (session kernels, allocations)
-  await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps: 5, sampler, seed: 1 });
-  net = 0;
-  const t0 = performance.now();
-  for (let r = 0; r < reps; r++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, grid, seed: r });
-  const total = (performance.now() - t0) / reps;
-  net /= reps;
+  // (the config itself, twice: with one 5-step warm-up the first row of a run came out up to 1.5x slow)
+  for (let w = 0; w < 2; w++) await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, grid, seed: 1 });
+  const runs: { total: number; net: number }[] = [];
+  for (let r = 0; r < reps; r++) {
+    net = 0;
+    const t0 = performance.now();
+    await predict(timed, ctx, { windows: [{ observed }], mode: 'predict', samples: K, steps, sampler, grid, seed: r });
+    runs.push({ total: performance.now() - t0, net });
+  }
+  runs.sort((a, b) => a.total - b.total);
+  const { total, net: netMs } = runs[Math.floor(runs.length / 2)];
+  net = netMs;
   return { runtime, sampler, grid, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: net, outside_share: (total - net) / total };
 }

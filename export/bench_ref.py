@@ -80,11 +80,13 @@ def main(argv=None) -> int:
                 fn(timed, cond, torch.ones(K), comp, ab, s, x_T, z, dct.dct_L, dct.idct_L, grid=grid, clip_radius=radius)
 
         run(5)   # warm-up
-        spent["net"] = 0.0
-        t0 = time.perf_counter()
-        run(steps)
-        total = (time.perf_counter() - t0) * 1000
-        net_ms = spent["net"] * 1000
+        runs = []
+        for _ in range(5):       # the median of 5, as bench/common.ts
+            spent["net"] = 0.0
+            t0 = time.perf_counter()
+            run(steps)
+            runs.append(((time.perf_counter() - t0) * 1000, spent["net"] * 1000))
+        total, net_ms = sorted(runs)[len(runs) // 2]
         print(json.dumps({"runtime": f"python-torch-{args.threads}t", "sampler": sampler, "grid": grid, "K": K, "steps": steps,
                           "total_ms": total, "per_step_ms": total / steps, "net_ms": net_ms,
                           "outside_share": (total - net_ms) / total}), flush=True)
