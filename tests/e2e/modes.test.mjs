@@ -32,8 +32,17 @@ const bones = (pose, parents) => parents.map((p, j) => (p < 0 ? 0 : Math.hypot(p
 
 /** Drag joint j of the editor pose by (dx, dy) pixels. */
 async function dragJoint(j, dx, dy) {
-  const p = await page.evaluate((j) => window.__humanmac.editorJointScreen(j), j);
-  assert.ok(p, 'editor joint on screen');
+  // the editor's panel and camera settle over a few frames after it opens: press where the joint
+  // has stayed for two frames (a press on a stale position missed the joint once in a loaded CI run)
+  let p = null;
+  for (let tries = 0; tries < 40; tries++) {
+    const a = await page.evaluate((j) => window.__humanmac.editorJointScreen(j), j);
+    await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+    const b = await page.evaluate((j) => window.__humanmac.editorJointScreen(j), j);
+    if (a && b && Math.hypot(a.x - b.x, a.y - b.y) < 0.5) { p = b; break; }
+    await page.waitForTimeout(50);
+  }
+  assert.ok(p, 'editor joint on screen, and still');
   await page.mouse.move(p.x, p.y);
   await page.mouse.down();
   for (let i = 1; i <= 8; i++) await page.mouse.move(p.x + (dx * i) / 8, p.y + (dy * i) / 8);
