@@ -73,6 +73,5 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
   }
   runs.sort((a, b) => a.total - b.total);
   const { total, net: netMs } = runs[Math.floor(runs.length / 2)];
-  net = netMs;
-  return { runtime, sampler, grid, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: net, outside_share: (total - net) / total };
+  return { runtime, sampler, grid, K, steps, total_ms: total, per_step_ms: total / steps, net_ms: netMs, outside_share: (total - netMs) / total };
 }

@@ -119,35 +119,37 @@ _register(Preset(
     mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
     notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
-_register(Preset(
-    name="h36m-web-2", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=52_000, batch=64, lr=4e-4, warmup=300, iters_per_epoch=1000,
-                      milestones=(14, 20, 24, 27), gamma=0.5, mod_train=0.8, bf16=True,
-                      restart=23_000, init_from="h36m-web", eval_every=5000),
-    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
-    notes="h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
-          "for 29k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
-          "halved at +14k, +20k, +24k and +27k), because its learning curve was still falling."))
-_register(Preset(
-    name="h36m-web-3", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=90_000, batch=64, lr=2e-4, warmup=300, iters_per_epoch=1000,
-                      milestones=(18, 26, 32, 36), gamma=0.5, mod_train=0.8, bf16=True,
-                      restart=52_000, init_from="h36m-web-2", eval_every=5000),
-    mod_test=1.0, default_steps=8, default_grid="signal", late_t=0, x0_clip=1.15,
-    notes="h36m-web-2 continued: its 52k-iteration checkpoint, trained on to 90k with a third schedule "
-          "(lr 2e-4 after a 300-iteration warm-up, halved at +18k, +26k, +32k and +36k), because the "
-          "learning curve was still falling at 52k. Its default is 8 signal steps, not 5: on every 10th "
-          "test window 5 / 6 / 8 steps give ADE 0.4246 / 0.4212 / 0.4179 (K=50, x0 clip)."))
-_register(Preset(
-    name="h36m-web-4", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=130_000, batch=64, lr=1e-4, warmup=300, iters_per_epoch=1000,
-                      milestones=(20, 28, 34, 38), gamma=0.5, mod_train=0.8, bf16=True,
-                      restart=90_000, init_from="h36m-web-3", eval_every=5000),
-    mod_test=1.0, default_steps=8, default_grid="signal", late_t=0, x0_clip=1.15,
-    notes="h36m-web-3 continued: its 90k-iteration checkpoint, trained on to 130k with a fourth schedule "
-          "(lr 1e-4 after a 300-iteration warm-up, halved at +20k, +28k, +34k and +38k). The third "
-          "schedule's restart at 2e-4 cost about 8k iterations before the curve passed its start, so "
-          "this one restarts lower."))
+
+
+def _register_continued(name: str, parent: str, restart: int, iterations: int, lr: float,
+                        milestones: tuple[int, ...], default_steps: int, notes: str) -> None:
+    """An H36M web run continued from `parent`'s checkpoint at `restart` (train.init_from): the same
+    net and recipe, a new schedule (lr after a 300-iteration warm-up, halved at restart + milestones k)."""
+    _register(Preset(
+        name=name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+        train=TrainConfig(iterations=iterations, batch=64, lr=lr, warmup=300, iters_per_epoch=1000,
+                          milestones=milestones, gamma=0.5, mod_train=0.8, bf16=True,
+                          restart=restart, init_from=parent, eval_every=5000),
+        mod_test=1.0, default_steps=default_steps, default_grid="signal", late_t=0, x0_clip=1.15, notes=notes))
+
+
+_register_continued(
+    "h36m-web-2", "h36m-web", 23_000, 52_000, 4e-4, (14, 20, 24, 27), 5,
+    "h36m-web continued: its 23k-iteration checkpoint (weights, EMA and Adam state), trained on "
+    "for 29k more iterations with a second schedule (lr 4e-4 after a 300-iteration warm-up, "
+    "halved at +14k, +20k, +24k and +27k), because its learning curve was still falling.")
+_register_continued(
+    "h36m-web-3", "h36m-web-2", 52_000, 90_000, 2e-4, (18, 26, 32, 36), 8,
+    "h36m-web-2 continued: its 52k-iteration checkpoint, trained on to 90k with a third schedule "
+    "(lr 2e-4 after a 300-iteration warm-up, halved at +18k, +26k, +32k and +36k), because the "
+    "learning curve was still falling at 52k. Its default is 8 signal steps, not 5: on every 10th "
+    "test window 5 / 6 / 8 steps give ADE 0.4246 / 0.4212 / 0.4179 (K=50, x0 clip).")
+_register_continued(
+    "h36m-web-4", "h36m-web-3", 90_000, 130_000, 1e-4, (20, 28, 34, 38), 8,
+    "h36m-web-3 continued: its 90k-iteration checkpoint, trained on to 130k with a fourth schedule "
+    "(lr 1e-4 after a 300-iteration warm-up, halved at +20k, +28k, +34k and +38k). The third "
+    "schedule's restart at 2e-4 cost about 8k iterations before the curve passed its start, so "
+    "this one restarts lower.")
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

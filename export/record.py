@@ -64,13 +64,12 @@ def lineage(preset_name: str, loss: list[dict]) -> list[dict]:
         tc = get_preset(name).train
         chain.append((name, tc))
         name = tc.init_from
+    chain.reverse()                                           # oldest first
     hours = {r["it"]: r["wall_h"] for r in loss}
+    # each link ends where the next one restarts; the last, at the last logged iteration
+    ends = [tc.restart for _, tc in chain[1:]] + [max(hours)]
     out, start = [], 0
-    for name, tc in reversed(chain):
-        end = max(hours) if name == preset_name else None
-        nxt = [c for n, c in chain if c.init_from == name]
-        if nxt:
-            end = nxt[0].restart
+    for (name, tc), end in zip(chain, ends):
         out.append({"preset": name, "from": start, "to": end,
                     "wall_clock_hours": round(hours[end], 3) if end in hours else None,
                     "lr": tc.lr, "warmup": tc.warmup,
