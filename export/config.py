@@ -168,11 +168,11 @@ _register(Preset(
     notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="humaneva-web-2", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
-                      milestones=(10, 14, 17, 19), gamma=0.5, mod_train=0.8, bf16=True,
+    train=TrainConfig(iterations=14_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
+                      milestones=(7, 10, 12, 13), gamma=0.5, mod_train=0.8, bf16=True,
                       eval_windows_every=5),
     mod_test=0.5, default_steps=10, late_t=0, x0_clip=1.15,
-    notes="humaneva-web's net and schedule trained the way the reference's revised HumanEva-I "
+    notes="humaneva-web's net on a shorter schedule (14k iterations, lr halved at 7k, 10k, 12k, 13k), trained the way the reference's revised HumanEva-I "
           "configuration is: the conditioning dropped for a whole batch with probability 0.2 "
           "(mod_train 0.8), and sampled with it on for half the windows (mod_test 0.5)."))
 _register(Preset(

@@ -206,6 +206,16 @@ def clip_x0(x0: torch.Tensor, radius: torch.Tensor, dct_L: torch.Tensor, idct_L:
     return dct_L @ (pose * scale).reshape(B, -1, C)
 
 
+def x0_transform(clip_radius: Optional[torch.Tensor], rigid, dct_L: torch.Tensor, idct_L: torch.Tensor
+                 ) -> Optional[Callable[[torch.Tensor], torch.Tensor]]:
+    """What a sampler does to each x0 estimate: the rigid projection, else the clip, else nothing."""
+    if rigid is not None:
+        return lambda x0: rigid.x0(x0, dct_L, idct_L)
+    if clip_radius is not None:
+        return lambda x0: clip_x0(x0, clip_radius, dct_L, idct_L)
+    return None
+
+
 def ddim_step(x: torch.Tensor, eps: torch.Tensor, ab_t: float, ab_prev: float,
               clip: Optional[Callable[[torch.Tensor], torch.Tensor]] = None
               ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -234,11 +244,13 @@ def sample_ddim(net: NoiseModel, cond: torch.Tensor, cond_mask: torch.Tensor,
                 x_T: torch.Tensor, known_noise: torch.Tensor,
                 dct_L: torch.Tensor, idct_L: torch.Tensor,
                 callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform",
-                clip_radius: Optional[torch.Tensor] = None) -> torch.Tensor:
+                clip_radius: Optional[torch.Tensor] = None, rigid=None) -> torch.Tensor:
     """DDIM (eta 0) with DCT-completion after every step; returns the final
     spectrum [B, L, C]. `known_noise` is [steps, B, L, C], used in step order.
-    `clip_radius` [J] turns on pose-space x0 clipping (`clip_x0`)."""
-    clip = None if clip_radius is None else (lambda x0: clip_x0(x0, clip_radius, dct_L, idct_L))
+    `clip_radius` [J] turns on pose-space x0 clipping (`clip_x0`); `rigid` (rigid.Rigid)
+    projects every x0 estimate onto the observed skeleton instead (a rigid skeleton is
+    within reach by construction, so it replaces the clip)."""
+    clip = x0_transform(clip_radius, rigid, dct_L, idct_L)
     seq, prev = time_grid(steps, len(alpha_bar), grid, alpha_bar)
     x = x_T
     B = x.shape[0]

@@ -32,6 +32,7 @@ from .diffusion import GRIDS, clip_radius, time_grid
 from .metrics import summarize, window_metrics
 from .ort_net import OrtNet  # noqa: F401  (re-exported: export.examples and the tests import it from here)
 from .predict import iter_predict_windows
+from . import rigid as rigid_mod
 
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -50,7 +51,7 @@ def python_noise(seed: int, W: int, K: int, L: int, C: int, steps: int, batch_wi
 
 def iter_ts_windows(model: Path, world_obs: np.ndarray, n_frames: int, K: int, steps: int, seed: int, sampler: str,
                     grid: str, x0_clip: bool, batch_windows: int = 64, threads: int = 0,
-                    noise_seed: Optional[int] = None, n_pre: int = 0):
+                    noise_seed: Optional[int] = None, n_pre: int = 0, rigid: str = "off"):
     """The TypeScript pipeline (src/cli/eval-stream.ts) on world observations [W, H, J, 3]: yields
     (first window, samples [Wb, K, N, C] in model space, root-relative as the protocol's windows),
     as iter_predict_windows does. `noise_seed`: the TS sampler takes the Python sampler's noise for that
@@ -65,7 +66,7 @@ def iter_ts_windows(model: Path, world_obs: np.ndarray, n_frames: int, K: int, s
                "--model", str(model.with_suffix(".json")), "--obs", str(obs_path), "--windows", str(W),
                "--samples", str(K), "--steps", str(steps), "--grid", grid, "--sampler", sampler, "--seed", str(seed),
                "--x0-clip", "on" if x0_clip else "off", "--batch-windows", str(batch_windows),
-               "--threads", str(threads or 2)]
+               "--threads", str(threads or 2), "--rigid", rigid]
         if noise_seed is not None:
             noise_path = Path(tmp) / "noise.f32"
             C = 3 * (J - 1)
@@ -115,6 +116,11 @@ def _read_exact(f, n: int) -> bytes:
     return b"".join(chunks)
 
 
+def _parents(dataset: str) -> list[int]:
+    from .data import SKELETONS
+    return list(SKELETONS[dataset][1])
+
+
 def evaluate(args) -> dict:
     """The summary row (the five metrics, the settings, the timing) of `score`."""
     return score(args)[0]
@@ -161,6 +167,8 @@ def score(args) -> tuple[dict, list[dict]]:
             from .data import BONE_LENGTHS, SKELETONS
             radius = clip_radius(man.get("parents") or SKELETONS[args.dataset][1],
                                  man.get("bone_lengths") or BONE_LENGTHS[args.dataset], clip)
+        mode = rigid_mod.check_mode(getattr(args, "rigid", None) or man.get("rigid", "off"))
+        parents = man.get("parents") or _parents(args.dataset)
         if pipeline == "ts":
             if clip is not None and clip != man.get("x0_clip"):
                 raise SystemExit(f"error: --pipeline ts clips with the manifest's x0_clip ({man.get('x0_clip')}) "
@@ -169,22 +177,43 @@ def score(args) -> tuple[dict, list[dict]]:
             batches = iter_ts_windows(model, world[:, :H], cfg.n_frames, args.samples, steps, args.seed, sampler,
                                       grid, clip is not None, args.batch_windows, args.threads,
                                       noise_seed=args.seed if getattr(args, "common_noise", False) else None,
-                                      n_pre=cfg.n_pre)
+                                      n_pre=cfg.n_pre, rigid=mode)
         else:
             net = OrtNet(model, args.threads)
             batches = iter_predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                            sampler=sampler, batch_windows=args.batch_windows,
                                            mod_test=man.get("mod_test", preset.mod_test), grid=grid,
-                                           clip_radius=radius)
+                                           clip_radius=radius, parents=parents,
+                                           rigid="x0" if rigid_mod.on_x0(mode) else "off")
+        # the projection at the end is a function of the sample, so the same samples are scored with and
+        # without it: the Python pipeline samples without it and projects here; the TS pipeline samples as
+        # `mode` says (its sibling without the end projection is not scored)
+        sibling = {"off": "end", "end": "off", "x0": "both", "both": "x0"}[mode]
+        if pipeline == "ts" and rigid_mod.at_end(mode):
+            sibling = None
+        scored = {m: ([], rigid_mod.DeviationHistogram()) for m in (mode, sibling) if m}
+        gt_hist = rigid_mod.DeviationHistogram()
         # scored batch by batch (the same noise streams as predict_windows), not held whole
-        rows, metric_s = [], 0.0
+        metric_s = 0.0
         for s, batch in batches:
             tm = time.time()
-            rows += [window_metrics(batch[i, :, H:], proto.windows[s + i, H:], proto.mm_gt[s + i])
-                     for i in range(batch.shape[0])]
+            Wb, K = batch.shape[:2]
+            lengths = rigid_mod.observed_lengths(proto.windows[s:s + Wb, :H], parents)              # [Wb, J]
+            gt_hist.add(rigid_mod.deviations(proto.windows[s:s + Wb, H:], lengths, parents))
+            if pipeline == "ts" and rigid_mod.at_end(mode):
+                raw, proj = None, batch
+            else:
+                raw = batch
+                proj = rigid_mod.project(batch.reshape(Wb * K, *batch.shape[2:]).astype(np.float64),
+                                         np.repeat(lengths, K, axis=0), parents).reshape(batch.shape)
+            for m, (rows, hist) in scored.items():
+                b = proj if rigid_mod.at_end(m) else raw
+                rows += [window_metrics(b[i, :, H:], proto.windows[s + i, H:], proto.mm_gt[s + i]) for i in range(Wb)]
+                hist.add(rigid_mod.deviations(b[:, :, H:], lengths[:, None], parents))
             metric_s += time.time() - tm
+        rows = scored[mode][0]
         row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=sampler,
-                   grid=grid, x0_clip=clip, seed=args.seed, pipeline=pipeline,
+                   grid=grid, x0_clip=clip, rigid=mode, seed=args.seed, pipeline=pipeline,
                    **({"common_noise": True} if pipeline == "ts" and getattr(args, "common_noise", False) else {}))
     gen_s = time.time() - t0 - (0.0 if args.baseline == "zero" else metric_s)
     if args.baseline == "zero":
@@ -193,9 +222,20 @@ def score(args) -> tuple[dict, list[dict]]:
     if args.baseline == "zero":
         res["APD"] = 0.0
     row.update(res)
+    if args.baseline != "zero":
+        row.update(_bone_stats(scored[mode][1]))
+        row["ground_truth_BL99"] = _bone_stats(gt_hist)["BL99"]
+        if sibling:
+            row["sibling"] = {"rigid": sibling, **summarize(scored[sibling][0]), **_bone_stats(scored[sibling][1])}
     row["seconds"] = round(time.time() - t0, 1)
     row["sampling_seconds"] = round(gen_s, 1)
     return row, rows
+
+
+def _bone_stats(hist) -> dict:
+    """Bone-length error of the predicted frames against the observed skeleton, in percent:
+    median (BL50) and 99th percentile (BL99) over every frame, bone and sample."""
+    return {"BL50": round(100 * hist.quantile(0.5), 3), "BL99": round(100 * hist.quantile(0.99), 3)}
 
 
 def main(argv=None) -> int:
@@ -208,6 +248,9 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", choices=list(GRIDS), default=None, help="time grid (default: the manifest's)")
     ap.add_argument("--x0-clip", type=float, default=None,
                     help="pose-space x0 clipping margin (0 = off; default: the manifest's x0_clip, else off)")
+    ap.add_argument("--rigid", choices=list(rigid_mod.MODES), default=None,
+                    help="bones at the observed lengths: on each x0 estimate, at the end, both, or off "
+                         "(default: the manifest's rigid, else off)")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--first", type=int, default=0, help="with --every: start at this window (0 or more; default 0)")
     ap.add_argument("--common-noise", action="store_true",
@@ -238,9 +281,9 @@ def main(argv=None) -> int:
         man = json.loads(mp.read_text())
         keep = [m for m in man.get("metrics", [])
                 if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every"),
-                    m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0)) !=
+                    m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0), m.get("rigid", "off")) !=
                 (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"], row["x0_clip"],
-                 row["pipeline"], row.get("first", 0))]
+                 row["pipeline"], row.get("first", 0), row["rigid"])]
         new = {k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
                                    "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}
         if row["x0_clip"] is not None:      # rows without the key were sampled without clipping
@@ -249,6 +292,9 @@ def main(argv=None) -> int:
             new["pipeline"] = row["pipeline"]
         if row.get("first"):
             new["first"] = row["first"]
+        if row["rigid"] != "off":           # rows without the key were sampled without the projection
+            new["rigid"] = row["rigid"]
+        new.update({k: row[k] for k in ("BL50", "BL99") if k in row})
         man["metrics"] = keep + [new]
         mp.write_text(json.dumps(man, indent=1) + "\n")
     return 0

@@ -35,6 +35,7 @@ from .config import get_preset
 from .data import BONE_LENGTHS, GROUPS, SKELETONS
 from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar, dct_matrix, time_grid,
                         clip_radius, ddim_timesteps, idct_matrix, pad_observation, sample_ddim)
+from .rigid import Rigid, at_end, observed_lengths, on_x0, project
 from .samplers import sample_dpmpp_2m
 from .model import TransLinear, randomize_
 from .onnx_export import export_onnx, manifest_for
@@ -120,11 +121,12 @@ class TraceSpec:
     grid: str = "uniform"
     x0_clip: Optional[float] = None
     samples: int = 3
+    rigid: str = "off"
 
     @property
     def name(self) -> str:
         return (f"{self.sampler}-{self.mode}" + ("" if self.grid == "uniform" else f"-{self.grid}")
-                + ("" if self.x0_clip is None else "-clip"))
+                + ("" if self.x0_clip is None else "-clip") + ("" if self.rigid == "off" else f"-rigid-{self.rigid}"))
 
 
 # The one list of parity traces: written here, listed in traces/index.json, replayed by
@@ -141,6 +143,9 @@ TRACES = (
     TraceSpec("dpmpp", "switch", steps=8, seed=19, grid="signal"),
     TraceSpec("ddim", "predict", steps=5, seed=20, grid="signal", x0_clip=0.5),
     TraceSpec("dpmpp", "control", steps=8, seed=21, grid="signal", x0_clip=0.5),
+    TraceSpec("ddim", "predict", steps=6, seed=22, grid="signal", rigid="both"),
+    TraceSpec("dpmpp", "control", steps=8, seed=23, grid="signal", rigid="x0"),
+    TraceSpec("ddim", "switch", steps=6, seed=24, grid="signal", x0_clip=0.5, rigid="end"),
 )
 
 
@@ -196,15 +201,21 @@ def run_trace(out: Path, net, preset, spec: TraceSpec) -> None:
     radius = None
     if x0_clip is not None:
         radius = torch.tensor(clip_radius(SKELETONS[cfg.name][1], BONE_LENGTHS[cfg.name], x0_clip), dtype=f64)
+    parents = SKELETONS[cfg.name][1]
+    lengths = torch.tensor(observed_lengths(obs, parents), dtype=f64)[None].repeat(K, 1)
+    rig = Rigid(lengths, tuple(parents)) if on_x0(spec.rigid) else None
     with torch.no_grad():
         y = fn(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, callback=cb, grid=grid,
-               clip_radius=radius)
-    if radius is not None:      # the clip must have acted, or the trace would not test it
+               clip_radius=radius, rigid=rig)
+    if radius is not None and rig is None:      # the clip must have acted, or the trace would not test it
         far = max(float((np.linalg.norm((dct.idct_L.numpy() @ a).reshape(K, N, -1, 3), axis=-1)
                          > radius.numpy() - 1e-9).mean()) for a in rec["x0"])
         if far == 0:
             raise RuntimeError(f"x0_clip {x0_clip} never acted in trace {sampler}-{mode}")
-    final = dct.inverse(y).numpy()
+    final = dct.inverse(y)
+    if at_end(spec.rigid):
+        final = project(final, lengths, parents)
+    final = final.numpy()
     arrays = {"observation": obs, "x_T": x_T.numpy(), "noise": z.numpy(), "cond": cond[0].numpy(),
               "cond_mask": cond_mask.numpy(), "known_motion": known, "mask": mask,
               "eps": np.stack(rec["eps"]), "x0": np.stack(rec["x0"]), "x": np.stack(rec["x"]),
@@ -219,6 +230,8 @@ def run_trace(out: Path, net, preset, spec: TraceSpec) -> None:
             "timesteps": rec["t"], "model": "tiny.json", "late_t": comp.late_t, "grid": grid}
     if x0_clip is not None:
         meta["x0_clip"] = x0_clip
+    if spec.rigid != "off":
+        meta["rigid"] = spec.rigid
     write_trace(out, spec.name, meta, arrays)
 
 

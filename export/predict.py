@@ -10,6 +10,7 @@ import torch
 from .config import Preset
 from .diffusion import (Completion, TorchDCT, completion_inputs, cosine_alpha_bar,
                         pad_observation, sample_ddim)
+from .rigid import Rigid, at_end, check_mode, observed_lengths, on_x0, project
 from .samplers import sample_dpmpp_2m
 
 NetFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
@@ -18,12 +19,13 @@ NetFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], torch
 def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
                     seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
                     mod_test: Optional[float] = None, grid: str = "uniform",
-                    clip_radius: Optional[np.ndarray] = None) -> np.ndarray:
+                    clip_radius: Optional[np.ndarray] = None, rigid: str = "off",
+                    parents: Optional[list[int]] = None) -> np.ndarray:
     """obs [W, H, C] -> samples [W, K, N, C] (the full window, observed frames included);
     the batches of `iter_predict_windows`, put together."""
     out = np.empty((obs.shape[0], K, preset.dataset.n_frames, obs.shape[2]), np.float32)
     for s, batch in iter_predict_windows(net, preset, obs, K, steps, seed, sampler, batch_windows, mod_test, grid,
-                                         clip_radius):
+                                         clip_radius, rigid, parents):
         out[s:s + batch.shape[0]] = batch
     return out
 
@@ -31,12 +33,18 @@ def predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: 
 def iter_predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, steps: int,
                          seed: int = 0, sampler: str = "ddim", batch_windows: int = 64,
                          mod_test: Optional[float] = None, grid: str = "uniform",
-                         clip_radius: Optional[np.ndarray] = None) -> Iterator[tuple[int, np.ndarray]]:
+                         clip_radius: Optional[np.ndarray] = None, rigid: str = "off",
+                         parents: Optional[list[int]] = None) -> Iterator[tuple[int, np.ndarray]]:
     """Yields (first window, samples [Wb, K, N, C]) per batch of windows, so a caller can
     score a large test set without holding every sample (the full H36M set is 5.9 GB).
 
     Conditioning is used per window ("per sampling call") with probability mod_test.
-    clip_radius [J]: pose-space x0 clipping (the manifest's `x0_clip_radius`), None = off."""
+    clip_radius [J]: pose-space x0 clipping (the manifest's `x0_clip_radius`), None = off.
+    rigid (rigid.MODES): bones kept at the observed lengths on each x0 estimate ("x0"), on the
+    samples ("end"), both, or "off"; `parents` is the skeleton's (needed unless "off")."""
+    check_mode(rigid)
+    if rigid != "off" and parents is None:
+        raise ValueError(f"rigid {rigid!r} needs the skeleton's parents")
     cfg = preset.dataset
     N, L = cfg.n_frames, cfg.n_pre
     dct = TorchDCT(N, L)
@@ -61,15 +69,21 @@ def iter_predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, st
         B = Wb * K
         x_T = torch.randn((B, L, o.shape[2]), generator=g)
         comp = Completion(y_known, mask_t)
+        lengths = (torch.tensor(observed_lengths(o, parents), dtype=torch.float32).repeat_interleave(K, 0)
+                   if rigid != "off" else None)
+        rig = Rigid(lengths, tuple(parents)) if on_x0(rigid) else None
         with torch.no_grad():
             if sampler == "ddim":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
                 y = sample_ddim(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid,
-                                clip_radius=clip)
+                                clip_radius=clip, rigid=rig)
             elif sampler == "dpmpp":
                 z = torch.randn((steps, B, L, o.shape[2]), generator=g)
                 y = sample_dpmpp_2m(net, cond, cond_mask, comp, ab, steps, x_T, z, dct.dct_L, dct.idct_L, grid=grid,
-                                    clip_radius=clip)
+                                    clip_radius=clip, rigid=rig)
             else:
                 raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
-        yield s, dct.inverse(y).reshape(Wb, K, N, -1).numpy()
+            motion = dct.inverse(y)
+            if at_end(rigid):
+                motion = project(motion, lengths, parents)
+        yield s, motion.reshape(Wb, K, N, -1).numpy()

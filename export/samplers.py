@@ -13,7 +13,7 @@ from typing import Callable, Optional
 import numpy as np
 import torch
 
-from .diffusion import Completion, clip_x0, complete, time_grid
+from .diffusion import Completion, complete, time_grid, x0_transform
 
 
 def _impose_x0(x0: torch.Tensor, comp: Completion, mask: torch.Tensor,
@@ -26,7 +26,8 @@ def sample_dpmpp_2m(net, cond: torch.Tensor, cond_mask: torch.Tensor, comp: Opti
                     alpha_bar: np.ndarray, steps: int, x_T: torch.Tensor, known_noise: torch.Tensor,
                     dct_L: torch.Tensor, idct_L: torch.Tensor,
                     callback: Optional[Callable[[dict], None]] = None, grid: str = "uniform",
-                    clip_radius: Optional[torch.Tensor] = None) -> torch.Tensor:
+                    clip_radius: Optional[torch.Tensor] = None, rigid=None) -> torch.Tensor:
+    transform = x0_transform(clip_radius, rigid, dct_L, idct_L)
     seq, prev = time_grid(steps, len(alpha_bar), grid, alpha_bar)
     x = x_T
     B = x.shape[0]
@@ -39,8 +40,8 @@ def sample_dpmpp_2m(net, cond: torch.Tensor, cond_mask: torch.Tensor, comp: Opti
         a_t, s_t = math.sqrt(alpha_bar[tp]), math.sqrt(1 - alpha_bar[tp])
         eps = net(x, torch.full((B,), t, dtype=torch.long), cond, cond_mask)
         x0 = (x - s_s * eps) / a_s
-        if clip_radius is not None:
-            x0 = clip_x0(x0, clip_radius, dct_L, idct_L)
+        if transform is not None:
+            x0 = transform(x0)
         mask = None
         if comp is not None:
             mask = comp.mask_at(t)

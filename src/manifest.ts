@@ -2,6 +2,7 @@
  * Model manifest (public/models/<id>.json), written by export/onnx_export.py.
  * `parseManifest` validates untrusted JSON and names the first field that is wrong.
  */
+import { RIGID_MODES, type RigidMode, isRigidMode } from './rigid';
 import { gridStepsError, isGrid, maxGridSteps } from './grid';
 import { oneLine } from './message';
 import { type GridKind, GRIDS } from './schedule';
@@ -57,6 +58,8 @@ export interface Manifest extends Skeleton {
   bone_lengths?: number[];
   /** Pose-space x0 clipping margin (x0clip.ts): joints kept within x0_clip x their bone chain from the root; absent = off. */
   x0_clip?: number;
+  /** Where sampling keeps the bones at the observed lengths (rigid.ts): 'end', 'x0', 'both' or 'off'; absent = off. */
+  rigid?: RigidMode;
   training?: Record<string, unknown>;
   metrics?: MetricRow[];
   variants?: { id: string; onnx: string; sha256: string; bytes: number; dtype: string }[];
@@ -184,6 +187,7 @@ export function parseManifest(raw: unknown, source = 'manifest'): Manifest {
     const bad = (b as number[]).findIndex((x, i) => (i === 0 ? x !== 0 : !(x > 0 && x <= MAX_BONE_LENGTH)));
     if (bad >= 0) fail(`field "bone_lengths"[${bad}] = ${show((b as number[])[bad])}: the root's must be 0, every other in (0, ${MAX_BONE_LENGTH}] m`);
   }
+  if (m.rigid !== undefined && !isRigidMode(m.rigid)) fail(`field "rigid" must be one of ${RIGID_MODES.join(', ')}, got ${show(m.rigid)}`);
   if (m.x0_clip !== undefined) {
     if (typeof m.x0_clip !== 'number' || !(m.x0_clip >= 1 && m.x0_clip <= 10)) fail(`field "x0_clip" must be a number in [1, 10], got ${show(m.x0_clip)}`);
     if (!m.bone_lengths) fail('field "x0_clip" needs "bone_lengths" (the radius is the bone chain to the root)');

@@ -2,7 +2,8 @@
  * Prediction for the UI and the CLI: windows in, K samples per window out, all
  * windows x samples through the network together at every step.
  */
-import { type Dct, dctForward, makeDct } from './dct';
+import { type Dct, dctForward, dctInverse, makeDct } from './dct';
+import { type RigidMode, observedLengths, projectRigidRows, rigidAtEnd, rigidOnX0 } from './rigid';
 import { type ModelDims, modelDims } from './dims';
 import { type Mode, completionInputs, padObservation, projectMask } from './completion';
 import type { Manifest } from './manifest';
@@ -47,6 +48,8 @@ export interface PredictRequest extends SamplingRequest {
   maxBatch?: number;
   /** false: sample without the manifest's x0 clipping (as the reference does). Default: the manifest's. */
   x0Clip?: boolean;
+  /** Bones at the observed lengths (rigid.ts): on each x0 estimate, at the end, both or off. Default: the manifest's rigid, else 'off'. */
+  rigid?: RigidMode;
 }
 
 export interface PredictResult {
@@ -57,6 +60,8 @@ export interface PredictResult {
   /** Per window: 1 if conditioning was used. */
   condUsed: number[];
   problems: Problem[];
+  /** How the samples were made rigid ('end' / 'both': `motion` is projected, `spectra` are not). */
+  rigid: RigidMode;
 }
 
 export function buildProblem(ctx: ModelContext, w: WindowSpec, mode: Mode, parts: string[] | undefined): Problem {
@@ -78,8 +83,30 @@ export function condDraws(seed: number, windows: number, modTest: number): numbe
   return Array.from({ length: windows }, () => (rng.uniform() < modTest ? 1 : 0));
 }
 
+/** The rigid mode a request gets: its own, else the manifest's, else 'off'. */
+export function rigidModeOf(ctx: ModelContext, req: { rigid?: RigidMode }): RigidMode {
+  return req.rigid ?? ctx.manifest.rigid ?? 'off';
+}
+
+/** Bone lengths [J] of each window's observed skeleton. */
+export function windowLengths(ctx: ModelContext, windows: WindowSpec[]): Float64Array[] {
+  return windows.map((w) => observedLengths(w.observed, ctx.H, ctx.manifest.parents));
+}
+
+/**
+ * The motions [K][N][C] of final spectra [K][L][C] (a share link's samples), rigid at the end
+ * when `rigid` says so, with the lengths of the observed frames [H][C] (model space).
+ */
+export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, observed: ArrayLike<number>, rigid: RigidMode): Float64Array {
+  const motion = dctInverse(ctx.dct, spectra, ctx.C, K);
+  if (rigidAtEnd(rigid)) projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, [observedLengths(observed, ctx.H, ctx.manifest.parents)]);
+  return motion;
+}
+
 export async function predict(model: NoiseModel, ctx: ModelContext, req: PredictRequest): Promise<PredictResult> {
   const problems = req.windows.map((w) => buildProblem(ctx, w, req.mode, req.parts));
+  const rigid = rigidModeOf(ctx, req);
+  const lengths = rigid === 'off' ? [] : windowLengths(ctx, req.windows);
   const condUsed = condDraws(req.seed, problems.length, req.modTest ?? ctx.manifest.mod_test);
   const K = req.samples;
   const condMask = new Float32Array(problems.length * K);
@@ -89,6 +116,8 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
     grid: timeGrid(req.steps, ctx.alphaBar, req.grid ?? 'uniform'), step: stepFunction(req.sampler ?? 'ddim'), condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
     onStep: req.onStep, signal: req.signal, trace: req.trace, maxBatch: req.maxBatch,
     clipRadius: req.x0Clip === false ? undefined : ctx.clipRadius ?? undefined,
+    rigid: rigidOnX0(rigid) ? { parents: ctx.manifest.parents, lengths } : undefined,
   });
-  return { motion: res.motion, spectra: res.y, condUsed, problems };
+  if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths);
+  return { motion: res.motion, spectra: res.y, condUsed, problems, rigid };
 }

@@ -1,12 +1,13 @@
 /**
  * The prediction JSON that the CLI writes and the app exports:
- * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, grid, x0_clip?, seed,
+ * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, grid, x0_clip?, rigid?, seed,
  *  samples_per_window, windows: [{start, observed, samples, conditioned, ground_truth?}]},
  * world positions in metres, z up, samples with their root held at the last observed root.
  */
 import { modelDims } from './dims';
 import type { SamplingConfig } from './sampling';
 import type { Manifest } from './manifest';
+import type { RigidMode } from './rigid';
 import { nested } from './motion-json';
 
 export interface PredictionWindow {
@@ -27,6 +28,8 @@ export interface PredictionWindow {
 export interface PredictionMeta extends Omit<SamplingConfig, 'parts' | 'samples'> {
   /** Pose-space x0 clipping margin used, or null when the sampler ran without it; absent: not recorded. */
   x0Clip?: number | null;
+  /** Where the bones were held at the observed lengths (rigid.ts); absent: not recorded. */
+  rigid?: RigidMode;
   samplesPerWindow: number;
 }
 
@@ -34,7 +37,7 @@ export function predictionJson(m: Manifest, meta: PredictionMeta, windows: Predi
   const { J, H, N } = modelDims(m), K = meta.samplesPerWindow;
   return {
     model: m.id, fps: m.fps, t_his: H, t_pred: m.t_pred, joints: m.joints, parents: m.parents,
-    mode: meta.mode, sampler: meta.sampler, steps: meta.steps, grid: meta.grid, ...(meta.x0Clip !== undefined ? { x0_clip: meta.x0Clip } : {}), seed: meta.seed, samples_per_window: K,
+    mode: meta.mode, sampler: meta.sampler, steps: meta.steps, grid: meta.grid, ...(meta.x0Clip !== undefined ? { x0_clip: meta.x0Clip } : {}), ...(meta.rigid !== undefined ? { rigid: meta.rigid } : {}), seed: meta.seed, samples_per_window: K,
     windows: windows.map((w) => {
       const out: Record<string, unknown> = {
         start: w.start,

@@ -13,6 +13,7 @@ import { type MaskProjection, mergeSpectrum } from './completion';
 import type { TimeGrid } from './schedule';
 import { Rng } from './rng';
 import { clipX0 } from './x0clip';
+import { projectRigidSpectra } from './rigid';
 
 /** The noise network: eps for a batch of B rows. */
 export interface NoiseModel {
@@ -86,6 +87,11 @@ export interface SampleOptions {
   maxBatch?: number;
   /** Pose-space x0 clipping: one radius per non-root joint (x0clip.ts `clipRadius`); absent = off. */
   clipRadius?: ArrayLike<number>;
+  /**
+   * Rigid x0 projection (rigid.ts): every x0 estimate's bones at these lengths, [problems][J], for
+   * the skeleton `parents`. It replaces the clip (a rigid skeleton is within reach by construction).
+   */
+  rigid?: { parents: ArrayLike<number>; lengths: ArrayLike<number>[] };
 }
 
 export interface SampleResult {
@@ -223,7 +229,10 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
   let x: Float64Array = Float64Array.from(o.noise.initial(B * LC));
   if (x.length !== B * LC) throw new RangeError('initial noise has the wrong size');
   const radius = o.clipRadius;
-  const clip = radius ? (x0: Float64Array) => clipX0(dct, x0, C, B, radius) > 0 : undefined;
+  const rigid = o.rigid;
+  const clip = rigid
+    ? (x0: Float64Array) => { projectRigidSpectra(dct, x0, C, B, K, rigid.parents, rigid.lengths); return true; }
+    : radius ? (x0: Float64Array) => clipX0(dct, x0, C, B, radius) > 0 : undefined;
   let masksPrev: MaskProjection[] | null = null;
   const diff = new Float64Array(L);
   for (let n = 0; n < steps; n++) {

@@ -3,7 +3,7 @@
  *
  *   tsx src/cli/eval-stream.ts --model public/models/<id>.json --obs obs.f32 --windows W
  *     [--samples 50] [--steps S] [--grid G] [--sampler ddim|dpmpp] [--seed 0] [--x0-clip on|off]
- *     [--batch-windows 64] [--threads 2] [--backend node|wasm] [--noise noise.f32]
+ *     [--batch-windows 64] [--threads 2] [--backend node|wasm] [--noise noise.f32] [--rigid off|end|x0|both]
  *
  * obs.f32: W observations of world positions [H][J][3] (float32, root first), the raw window
  * as the CLI reads it. Each window goes the CLI's way: toModelSpace, predict (the TS sampler
@@ -22,7 +22,8 @@ import { basename, dirname, join } from 'node:path';
 import { parseManifest } from '../manifest';
 import { oneLine } from '../message';
 import { createNoiseModel, type OrtRuntime } from '../ort';
-import { modelContext, predict } from '../predict';
+import { modelContext, predict, rigidModeOf } from '../predict';
+import { RIGID_MODES, type RigidMode, isRigidMode } from '../rigid';
 import { observedWindows, worldSamples } from '../windows';
 import { SAMPLERS, type SamplerKind } from '../sampler';
 import { isGrid } from '../grid';
@@ -62,6 +63,8 @@ async function main(): Promise<void> {
   const seed = int(a.seed, 'seed', 0, 0);
   const x0Clip = (a['x0-clip'] ?? 'on') === 'on' && ctx.clipRadius !== null;
   const bw = int(a['batch-windows'], 'batch-windows', 64);
+  if (a.rigid !== undefined && !isRigidMode(a.rigid)) throw new Error(`--rigid must be one of ${RIGID_MODES.join(', ')}, got "${a.rigid}"`);
+  const rigid = rigidModeOf(ctx, { rigid: a.rigid as RigidMode | undefined });
   const raw = readFileSync(a.obs);
   const obs = new Float32Array(raw.buffer, raw.byteOffset, raw.byteLength / 4);
   const S = H * J * 3;
@@ -92,7 +95,7 @@ async function main(): Promise<void> {
     const clips = Array.from({ length: n }, (_, w) => obs.subarray((s + w) * S, (s + w + 1) * S));
     const windows = clips.flatMap((c) => observedWindows(ctx, c, [0]));
     const res = await predict(model, ctx, {
-      windows, mode: 'predict', samples: K, steps, sampler, grid, seed: seed + b, x0Clip,
+      windows, mode: 'predict', samples: K, steps, sampler, grid, seed: seed + b, x0Clip, rigid,
       ...(noise ? { noise: { initial: (m: number) => take(m), step: (_i: number, m: number) => take(m) } } : {}),
     });
     const out = new Float32Array(n * K * NS);

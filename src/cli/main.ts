@@ -4,12 +4,15 @@
  *     [--model public/models/<id>.json] [--samples 10] [--steps S] [--sampler ddim|dpmpp]
  *     [--grid uniform|linear|quadratic|signal] [--seed 0]
  *     [--start F[,F2,...]] [--mode predict|switch|control] [--target <file.json|file.bvh>]
- *     [--parts left_arm,right_leg,...] [--backend node|wasm] [--x0-clip on|off]
+ *     [--parts left_arm,right_leg,...] [--backend node|wasm] [--x0-clip on|off] [--rigid end|x0|both|off]
  * --start: first frame of each observation window, counted at the model's fps.
  * --grid: the time grid of the steps (default: the manifest's default_grid, else uniform);
  *   uniform takes a divisor of noise_steps, linear, quadratic and signal any count up to 990 (of 1000).
  * --x0-clip: the manifest's pose-space x0 clipping (on, its default when the manifest has x0_clip) or
  *   none (off: the reference sampler).
+ * --rigid: where the bones are held at the observed skeleton's lengths: on the final samples (end),
+ *   on every step's x0 estimate (x0), both, or not at all (off: the paper's protocol); default: the
+ *   manifest's rigid, else off.
  * Flags are strict: integers are plain decimal digits (no sign, hex, exponent or
  * spaces), lists have no empty entries.
  * BVH input: the up axis, units and absolute/relative root channels are detected
@@ -24,7 +27,8 @@ import { parseManifest, type Manifest } from '../manifest';
 import { createNoiseModel, type OrtRuntime } from '../ort';
 import { toModelSpace } from '../pose';
 import { observedWindows, worldSamples } from '../windows';
-import { modelContext, predict, type WindowSpec } from '../predict';
+import { modelContext, predict, rigidModeOf, type WindowSpec } from '../predict';
+import { RIGID_MODES, type RigidMode, isRigidMode } from '../rigid';
 import { MODES, type Mode } from '../completion';
 import { checkBoneLengths, parseMotionJson, resampleClip, type PositionsClip } from '../motion-json';
 import { oneLine, quote } from '../message';
@@ -43,7 +47,7 @@ export class CliError extends Error {
 
 const USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [--model <manifest.json>] [--samples 10] [--steps S] [--sampler ddim|dpmpp] [--grid uniform|linear|quadratic|signal] [--seed 0] [--start F[,F2,...]] [--mode predict|switch|control] [--target <file>] [--parts a,b] [--backend node|wasm] [--x0-clip on|off]';
 
-const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend', 'x0-clip'];
+const FLAGS = ['input', 'out', 'model', 'samples', 'steps', 'sampler', 'grid', 'seed', 'start', 'mode', 'target', 'parts', 'backend', 'x0-clip', 'rigid'];
 /** The usage line for error messages (the full USAGE goes out only when no command is given). */
 const SHORT_USAGE = 'usage: npm run cli -- predict --input <file.bvh|file.json> --out <out.json|out.bvh> [options] (run without arguments for the options)';
 
@@ -153,6 +157,8 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   if (clipArg !== undefined && clipArg !== 'on' && clipArg !== 'off') throw new CliError(`--x0-clip must be on or off, got "${clipArg}"`);
   if (clipArg === 'on' && ctx.clipRadius === null) throw new CliError(`--x0-clip on: the model's manifest has no x0_clip (and bone_lengths)`);
   const x0Clip = clipArg !== 'off' && ctx.clipRadius !== null;
+  if (a.rigid !== undefined && !isRigidMode(a.rigid)) throw new CliError(`--rigid must be one of ${RIGID_MODES.join(', ')}, got ${quote(a.rigid)}`);
+  const rigid = rigidModeOf(ctx, { rigid: a.rigid as RigidMode | undefined });
   const parts = a.parts !== undefined ? listArg(a.parts, 'parts') : undefined;
   if (parts) for (const p of parts) if (!Object.hasOwn(manifest.groups, p)) throw new CliError(`unknown body part ${quote(p)}; valid: ${Object.keys(manifest.groups).join(', ')}`);
   if (mode === 'control' && !parts?.length) throw new CliError('--mode control needs --parts');
@@ -199,11 +205,11 @@ export async function run(argv: string[], log: (s: string) => void = console.log
     const why = (e instanceof Error ? e.message : String(e)).split('\n')[0].slice(0, 120);
     throw new CliError(`model manifest ${basename(manPath)}: fields "n_pre" (${manifest.n_pre}) and "channels" (${manifest.channels}) do not fit ${manifest.onnx}: onnxruntime says ${why}`);
   }
-  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, grid, seed, x0Clip });
+  const res = await predict(model, ctx, { windows, mode, parts, samples: K, steps, sampler, grid, seed, x0Clip, rigid });
   await model.release();
 
   const S = J * 3;
-  const out = predictionJson(manifest, { mode, sampler, steps, grid, x0Clip: x0Clip ? manifest.x0_clip! : null, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
+  const out = predictionJson(manifest, { mode, sampler, steps, grid, x0Clip: x0Clip ? manifest.x0_clip! : null, rigid, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
     const world = worldSamples(ctx, res.motion, clip.data, s0, wi, K);
     return {
       start: s0, observed: clip.data, observedOffset: s0 * S, samples: world, conditioned: res.condUsed[wi] === 1,

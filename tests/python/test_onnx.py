@@ -16,6 +16,7 @@ from export.data import BONE_LENGTHS, GROUPS, SKELETONS
 from export.diffusion import Completion, TorchDCT, clip_radius, cosine_alpha_bar, sample_ddim
 from export.model import count_parameters
 from export.samplers import sample_dpmpp_2m
+from export import rigid
 
 ort = pytest.importorskip("onnxruntime")
 
@@ -232,16 +233,25 @@ def test_trace_replays_with_tiny_onnx(path):
         tiny = json.loads((FIXTURES / "tiny.json").read_text())
         radius = torch.tensor(clip_radius(tiny["parents"], tiny["bone_lengths"], meta["x0_clip"]), dtype=torch.float64)
     rec = []
+    mode = meta.get("rigid", "off")
+    parents = json.loads((FIXTURES / "tiny.json").read_text())["parents"]
+    lengths = torch.from_numpy(rigid.observed_lengths(A["observation"].astype(np.float64), parents))[None].repeat(K, 1)
+    rig = rigid.Rigid(lengths, tuple(parents)) if rigid.on_x0(mode) else None
     with torch.no_grad():
         y = fn(OrtNet(FIXTURES / "tiny.onnx", threads=1), rep(A["cond"]), torch.from_numpy(A["cond_mask"].copy()), comp,
                cosine_alpha_bar(1000), meta["steps"], torch.from_numpy(A["x_T"].astype(np.float64)),
                torch.from_numpy(A["noise"].astype(np.float64)), dct.dct_L, dct.idct_L, callback=rec.append,
-               grid=meta.get("grid", "uniform"), clip_radius=radius)
+               grid=meta.get("grid", "uniform"), clip_radius=radius, rigid=rig)
     assert [r["t"] for r in rec] == meta["timesteps"]
     for k in ("eps", "x0", "x", "known", "unknown"):
         got = np.stack([r[k].numpy() for r in rec])
         assert np.abs(got - A[k]).max() <= 1e-4, k
-    assert np.abs(dct.inverse(y).numpy() - A["final_motion"]).max() <= 1e-4
+    final = dct.inverse(y)
+    if rigid.at_end(mode):
+        final = rigid.project(final, lengths, parents)
+        dev = rigid.deviations(final.numpy(), lengths.numpy(), parents)
+        assert np.nanmax(dev) < 1e-9          # every bone at its observed length
+    assert np.abs(final.numpy() - A["final_motion"]).max() <= 1e-4
 
 
 # ---------------------------------------------------------- shipped models --

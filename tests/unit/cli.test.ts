@@ -124,6 +124,25 @@ describe('cli predict', () => {
     await expect(run([...args, '--model', MODEL, '--x0-clip', 'on'], quiet)).rejects.toThrow(/--x0-clip on: the model's manifest has no x0_clip/);
     await expect(run([...args, '--model', clipped, '--x0-clip', 'maybe'], quiet)).rejects.toThrow(/--x0-clip must be on or off, got "maybe"/);
   });
+  it('holds the bones at the observed lengths with --rigid (the manifest default off), records it, and refuses a bad mode', async () => {
+    const input = writeJson('rigid.json', 150, 50);
+    const out = join(dir, 'rigid-out.json');
+    const args = ['predict', '--input', input, '--out', out, '--samples', '3', '--steps', '10', '--seed', '4', '--model', MODEL];
+    const bones = (pose: number[][]) => man.parents.slice(1).map((p: number, i: number) => Math.hypot(...[0, 1, 2].map((d) => pose[i + 1][d] - pose[p][d])));
+    const runMode = async (mode?: string) => {
+      await run([...args, ...(mode ? ['--rigid', mode] : [])], quiet);
+      return JSON.parse(readFileSync(out, 'utf8'));
+    };
+    const [plain, end, x0] = [await runMode(), await runMode('end'), await runMode('x0')];
+    expect([plain.rigid, end.rigid, x0.rigid]).toEqual(['off', 'end', 'x0']);
+    const obs = end.windows[0].observed as number[][][];
+    const ref = bones(obs[0]).map((_: number, b: number) => obs.reduce((s, f) => s + bones(f)[b], 0) / obs.length);
+    const worst = (j: { windows: { samples: number[][][][] }[] }) => Math.max(...j.windows[0].samples.flatMap((smp) => smp.slice(25).flatMap((f) => bones(f).map((l: number, b: number) => Math.abs(l - ref[b]) / ref[b]))));
+    expect(worst(end)).toBeLessThan(2e-3);      // the JSON rounds positions to 10 um
+    expect(worst(plain)).toBeGreaterThan(0.05); // the random tiny net stretches bones a lot
+    expect(x0.windows[0].samples[0][124]).not.toEqual(plain.windows[0].samples[0][124]);
+    await expect(run([...args, '--rigid', 'always'], quiet)).rejects.toThrow(/--rigid must be one of off, end, x0, both, got "always"/);
+  });
   const bad: [string, string[], RegExp][] = [
     ['short input', ['--input', 'SHORT'], /needs 25/],
     ['unknown part', ['--input', 'LONG', '--mode', 'control', '--parts', 'tail'], /unknown body part "tail"/],

@@ -16,6 +16,7 @@ export interface Trace {
   grid: 'uniform' | 'quadratic' | 'linear' | 'signal';
   /** Pose-space x0 clipping margin of the trace, if it clips. */
   x0_clip?: number;
+  rigid?: import('../../src/rigid').RigidMode;
   arrays: Record<string, { data: Float32Array; shape: number[] }>;
 }
 

@@ -12,6 +12,7 @@ import { buildProblem, modelContext, predict, type ModelContext } from '../../sr
 import { sample, stepFunction, type StepInfo } from '../../src/sampler';
 import { timeGrid } from '../../src/schedule';
 import { clipRadius } from '../../src/x0clip';
+import { type RigidMode, boneDeviations, observedLengths, projectRigidRows, rigidAtEnd, rigidOnX0 } from '../../src/rigid';
 import { observedWindows, worldSamples } from '../../src/windows';
 import { FIXTURES, loadTrace, maxAbsDiff, tinyBytes, tinyManifest } from './fixtures';
 
@@ -52,8 +53,20 @@ describe.each(cases)('trace %s', (name) => {
       grid: timeGrid(tr.steps, ctx.alphaBar, tr.grid), condMask: A.cond_mask.data, lateT: tr.late_t, trace: true,
       noise: { initial: () => A.x_T.data, step: (n: number) => A.noise.data.subarray(n * K * LC, (n + 1) * K * LC) },
     };
-    const res = await sample({ ...opts, step: stepFunction(tr.sampler), clipRadius: clip, onStep: (s) => { steps.push(s); } });
-    if (clip) {
+    const mode: RigidMode = tr.rigid ?? 'off';
+    const lengths = [observedLengths(A.observation.data, ctx.H, ctx.manifest.parents)];
+    const rigid = rigidOnX0(mode) ? { parents: ctx.manifest.parents, lengths } : undefined;
+    const res = await sample({ ...opts, step: stepFunction(tr.sampler), clipRadius: clip, rigid, onStep: (s) => { steps.push(s); } });
+    if (rigidAtEnd(mode)) {
+      projectRigidRows(res.motion, K, K, N, ctx.manifest.parents, lengths);
+      const dev = boneDeviations(res.motion, 0, K * N, ctx.manifest.parents, lengths[0]);
+      expect(Math.max(...dev)).toBeLessThan(1e-9);
+    }
+    if (rigid) {
+      // the projection acted: without it the same noise gives another sample
+      const free = await sample({ ...opts, step: stepFunction(tr.sampler), clipRadius: clip, trace: false });
+      expect(maxAbsDiff(free.motion, res.motion)).toBeGreaterThan(1e-2);
+    } else if (clip) {
       // the clip acted: without it the same noise gives another sample
       const free = await sample({ ...opts, step: stepFunction(tr.sampler), trace: false });
       expect(maxAbsDiff(free.motion, res.motion)).toBeGreaterThan(1e-2);
