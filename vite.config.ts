@@ -121,7 +121,7 @@ function examplesIndex(): Plugin {
         for (const model of readdirSync(dir).sort()) {
           const md = join(dir, model);
           if (!statSync(md).isDirectory()) continue;
-          // <model>/index.json (written by export/examples.py) gives order and labels; else every *.json
+          // <model>/index.json (written by src/cli/examples.ts, npm run examples) gives order and labels; else every *.json
           let listed: { file: string; label?: string }[] | null = null;
           try {
             const ix = JSON.parse(readFileSync(join(md, 'index.json'), 'utf8')) as { examples?: { file?: unknown; label?: unknown }[] };

@@ -83,6 +83,10 @@ class Preset:
     # pose-space x0 clipping (not in the reference): each joint of every x0 estimate is kept
     # within x0_clip x its bone chain's length from the root; None = off (the reference)
     x0_clip: float | None = None
+    # rigid skeletons (not in the reference, export/rigid.py): where sampling holds every bone at
+    # the observed length: "end" (the samples), "x0" (every x0 estimate), "both", "off" (the reference).
+    # On every 10th H36M test window "end" gives the lowest ADE/FDE of the four (docs/evaluation.md)
+    rigid: str = "off"
     notes: str = ""
 
 
@@ -110,13 +114,13 @@ _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=23_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(16, 19, 21, 22), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
     notes="Compact H36M net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="h36m-web-long", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=120_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(60, 80, 95, 105, 115), gamma=0.5, mod_train=0.8, bf16=True),
-    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15,
+    mod_test=1.0, default_steps=5, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
     notes="h36m-web's net and recipe on a 120k-iteration schedule, for training across sessions "
           "(the shipped h36m-web stopped at 23k with its learning curve still falling)."))
 
@@ -130,7 +134,7 @@ def _register_continued(name: str, parent: str, restart: int, iterations: int, l
         train=TrainConfig(iterations=iterations, batch=64, lr=lr, warmup=300, iters_per_epoch=1000,
                           milestones=milestones, gamma=0.5, mod_train=0.8, bf16=True,
                           restart=restart, init_from=parent, eval_every=5000),
-        mod_test=1.0, default_steps=default_steps, default_grid="signal", late_t=0, x0_clip=1.15, notes=notes))
+        mod_test=1.0, default_steps=default_steps, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end", notes=notes))
 
 
 _register_continued(
@@ -164,14 +168,14 @@ _register(Preset(
     # mod_train = 1.0 the net never learns the unconditioned case, and those
     # samples are far off (measured: ADE 0.70 vs 0.23 conditioned, K=50, every
     # 5th window at 13.7k iterations). The web model always conditions.
-    mod_test=1.0, default_steps=10, late_t=0, x0_clip=1.15,
+    mod_test=1.0, default_steps=10, late_t=0, x0_clip=1.15, rigid="end",
     notes="Compact HumanEva-I net for the browser (d=256, ff=512, 4 layers)."))
 _register(Preset(
     name="humaneva-web-2", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=14_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
                       milestones=(7, 10, 12, 13), gamma=0.5, mod_train=0.8, bf16=True,
                       eval_windows_every=5),
-    mod_test=0.5, default_steps=10, late_t=0, x0_clip=1.15,
+    mod_test=0.5, default_steps=10, late_t=0, x0_clip=1.15, rigid="end",
     notes="humaneva-web's net on a shorter schedule (14k iterations, lr halved at 7k, 10k, 12k, 13k), trained the way the reference's revised HumanEva-I "
           "configuration is: the conditioning dropped for a whole batch with probability 0.2 "
           "(mod_train 0.8), and sampled with it on for half the windows (mod_test 0.5)."))

@@ -214,7 +214,7 @@ def run_trace(out: Path, net, preset, spec: TraceSpec) -> None:
             raise RuntimeError(f"x0_clip {x0_clip} never acted in trace {sampler}-{mode}")
     final = dct.inverse(y)
     if at_end(spec.rigid):
-        final = project(final, lengths, parents)
+        final = project(final, lengths, parents, keep=torch.tensor(mask, dtype=f64)[None].repeat(K, 1, 1))
     final = final.numpy()
     arrays = {"observation": obs, "x_T": x_T.numpy(), "noise": z.numpy(), "cond": cond[0].numpy(),
               "cond_mask": cond_mask.numpy(), "known_motion": known, "mask": mask,

@@ -119,6 +119,8 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
     }
     if preset.x0_clip is not None:
         m["x0_clip"] = preset.x0_clip
+    if preset.rigid != "off":
+        m["rigid"] = preset.rigid
     if extra:
         m.update(extra)
     return m

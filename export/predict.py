@@ -85,5 +85,5 @@ def iter_predict_windows(net: NetFn, preset: Preset, obs: np.ndarray, K: int, st
                 raise ValueError(f"unknown sampler {sampler!r}; valid: ddim, dpmpp")
             motion = dct.inverse(y)
             if at_end(rigid):
-                motion = project(motion, lengths, parents)
+                motion = project(motion, lengths, parents, keep=mask_t)
         yield s, motion.reshape(Wb, K, N, -1).numpy()

@@ -55,9 +55,11 @@ def observed_lengths(obs: np.ndarray, parents: Sequence[int]) -> np.ndarray:
     return out
 
 
-def project(motion, lengths, parents: Sequence[int]):
+def project(motion, lengths, parents: Sequence[int], keep=None):
     """Poses [B, F, C] (torch or numpy) with bones of `lengths` [B, J]: each bone keeps its
-    direction (a zero-length bone points up, +z) and the pose is rebuilt from the root."""
+    direction (a zero-length bone points up, +z) and the pose is rebuilt from the root.
+    `keep` [B, F, C] (a completion mask): a joint whose channels are 1 there stays where it is
+    (the observation, a held body part, a switch target), and its children are placed from it."""
     J = len(parents)
     torch_in = isinstance(motion, torch.Tensor)
     p = _joints(motion, J)
@@ -70,7 +72,11 @@ def project(motion, lengths, parents: Sequence[int]):
         up = lib.zeros_like(d)
         up[..., 2] = 1.0
         unit = lib.where(n > 1e-12, d / (n + (n <= 1e-12)), up)
-        out.append(out[parents[j]] + lengths[:, None, j, None] * unit)
+        q = out[parents[j]] + lengths[:, None, j, None] * unit
+        if keep is not None:
+            k = keep[..., 3 * (j - 1), None] == 1
+            q = torch.where(k, p[..., j, :], q) if torch_in else np.where(k, p[..., j, :], q)
+        out.append(q)
     q = (torch.stack(out[1:], dim=-2) if torch_in else np.stack(out[1:], axis=-2))
     return q.reshape(motion.shape)
 

@@ -95,11 +95,15 @@ export function windowLengths(ctx: ModelContext, windows: WindowSpec[]): Float64
 
 /**
  * The motions [K][N][C] of final spectra [K][L][C] (a share link's samples), rigid at the end
- * when `rigid` says so, with the lengths of the observed frames [H][C] (model space).
+ * when `rigid` says so, as predict() made them: the lengths of the window's observation, its
+ * known part (observation, held parts, switch target) kept.
  */
-export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, observed: ArrayLike<number>, rigid: RigidMode): Float64Array {
+export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, w: WindowSpec, mode: Mode, parts: string[] | undefined, rigid: RigidMode): Float64Array {
   const motion = dctInverse(ctx.dct, spectra, ctx.C, K);
-  if (rigidAtEnd(rigid)) projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, [observedLengths(observed, ctx.H, ctx.manifest.parents)]);
+  if (rigidAtEnd(rigid)) {
+    const keep = buildProblem(ctx, w, mode, parts).maskTime;
+    projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, windowLengths(ctx, [w]), [keep]);
+  }
   return motion;
 }
 
@@ -118,6 +122,7 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
     clipRadius: req.x0Clip === false ? undefined : ctx.clipRadius ?? undefined,
     rigid: rigidOnX0(rigid) ? { parents: ctx.manifest.parents, lengths } : undefined,
   });
-  if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths);
+  // the known part (observation, held parts, switch target) is kept: the constraint wins over the bone length
+  if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths, problems.map((p) => p.maskTime));
   return { motion: res.motion, spectra: res.y, condUsed, problems, rigid };
 }

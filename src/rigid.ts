@@ -52,9 +52,11 @@ export function observedLengths(observed: ArrayLike<number>, frames: number, par
 
 /**
  * Project `frames` poses [frames][C] starting at `offset` in place: each bone keeps its direction
- * (a zero-length bone points up, +z) and takes its length from `lengths` [J].
+ * (a zero-length bone points up, +z) and takes its length from `lengths` [J]. `keep` [frames][C]
+ * (a completion mask): a joint whose channels are 1 there stays where it is (the observation, a
+ * held body part, a switch target), and its children are placed from it.
  */
-export function projectRigid(motion: Float64Array, offset: number, frames: number, parents: ArrayLike<number>, lengths: ArrayLike<number>): void {
+export function projectRigid(motion: Float64Array, offset: number, frames: number, parents: ArrayLike<number>, lengths: ArrayLike<number>, keep?: ArrayLike<number>): void {
   const J = parents.length, C = 3 * (J - 1);
   if (lengths.length !== J) throw new RangeError(`bone lengths must have ${J} entries, got ${lengths.length}`);
   const orig = new Float64Array(C);
@@ -67,6 +69,7 @@ export function projectRigid(motion: Float64Array, offset: number, frames: numbe
       const n = Math.sqrt(dx * dx + dy * dy + dz * dz);
       const l = lengths[j];
       const o = b + 3 * (j - 1);
+      if (keep && keep[f * C + 3 * (j - 1)] === 1) continue;
       const px = at(motion, b, p, 0), py = at(motion, b, p, 1), pz = at(motion, b, p, 2);
       if (n > 1e-12) {
         motion[o] = px + (l * dx) / n;
@@ -81,10 +84,10 @@ export function projectRigid(motion: Float64Array, offset: number, frames: numbe
   }
 }
 
-/** The rigid projection of B motions [B][frames][C], row b with the lengths of problem floor(b / K) ([problems][J]). */
-export function projectRigidRows(motion: Float64Array, B: number, K: number, frames: number, parents: ArrayLike<number>, lengths: ArrayLike<number>[]): void {
+/** The rigid projection of B motions [B][frames][C], row b with the lengths (and keep mask) of problem floor(b / K). */
+export function projectRigidRows(motion: Float64Array, B: number, K: number, frames: number, parents: ArrayLike<number>, lengths: ArrayLike<number>[], keep?: (ArrayLike<number> | undefined)[]): void {
   const C = 3 * (parents.length - 1);
-  for (let b = 0; b < B; b++) projectRigid(motion, b * frames * C, frames, parents, lengths[Math.floor(b / K)]);
+  for (let b = 0; b < B; b++) projectRigid(motion, b * frames * C, frames, parents, lengths[Math.floor(b / K)], keep?.[Math.floor(b / K)]);
 }
 
 /**

@@ -1,5 +1,6 @@
 /** Effects that run the model: predict, continue a sample, re-sample a link, the traced run of the teaching view. */
 import { toModelSpace } from '../src/pose';
+import type { RigidMode } from '../src/rigid';
 import { samplingConfig, withDefaults } from '../src/sampling';
 import type { App } from './app';
 import { cancelJob, startJob } from './jobs';
@@ -43,7 +44,7 @@ export function buildWindow(s: AppState): Window | string {
     if (!r || r.length !== N * C) return 'The shared link carried no reference motion: choose another reference.';
     reference = r.slice();
   } else if (ref === 'gt') {
-    if (!t.gtModel) return 'This observation has no real continuation: choose a sample as the reference (predict first), or load a clip of at least ' + ((t.N / m.fps).toFixed(1)) + ' s.';
+    if (!t.gtModel || t.gtFrames < N - H) return 'This observation has no full real continuation: choose a sample as the reference (predict first), or load a clip of at least ' + ((t.N / m.fps).toFixed(1)) + ' s.';
     reference = new Float64Array(N * C);
     reference.set(observed, 0);
     reference.set(t.gtModel, H * C);
@@ -56,7 +57,13 @@ export function buildWindow(s: AppState): Window | string {
 
 /** The request for `w` with the current settings (K samples; the parts only in control mode). */
 function requestFor(s: AppState, w: Window, samples: number): JobRequest {
-  return { ...samplingConfig(s.settings), window: w.window, parts: w.parts ?? [], samples, seed: Math.trunc(s.settings.seed) >>> 0 };
+  return { ...samplingConfig(s.settings), window: w.window, parts: w.parts ?? [], samples, seed: Math.trunc(s.settings.seed) >>> 0, rigid: rigidRequest(s) };
+}
+
+/** The rigid mode the settings ask for: the manifest's when the box is ticked ('end' if the manifest has none), else off. */
+export function rigidRequest(s: AppState): RigidMode {
+  const m = s.manifest?.rigid;
+  return s.settings.rigid ? (m && m !== 'off' ? m : 'end') : 'off';
 }
 
 export function predict(app: App): void {

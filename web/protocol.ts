@@ -4,6 +4,7 @@
  * Motions travel as transferred typed arrays.
  */
 import type { Manifest } from '../src/manifest';
+import type { RigidMode } from '../src/rigid';
 import type { SamplingConfig } from '../src/sampling';
 import type { Trace } from '../src/trace';
 
@@ -36,6 +37,8 @@ export interface PredictMessage extends SamplingConfig {
   window: PredictWindow;
   /** Record every sampler step (the teaching view): at most this many steps, evenly spread, the last included. */
   trace?: { maxSteps: number };
+  /** Where the bones are held at the observed lengths (src/rigid.ts); absent: the manifest's. */
+  rigid?: RigidMode;
 }
 
 export interface CancelMessage {
@@ -80,6 +83,8 @@ export interface DoneOut {
   samples: number;
   ms: number;
   condUsed: number[];
+  /** The rigid mode the samples were made with. */
+  rigid: RigidMode;
   /** Only for a request with `trace`. */
   trace?: TraceOut;
 }

@@ -5,10 +5,11 @@
  * uniform one). No DOM here; the codec validates everything a link holds, and
  * nothing from a link is ever used as markup.
  */
-import { dctInverse, makeDct } from '../src/dct';
 import { modelDims } from '../src/dims';
 import type { Manifest } from '../src/manifest';
-import { fromModelSpace, rootAt } from '../src/pose';
+import { fromModelSpace, rootAt, toModelSpace } from '../src/pose';
+import { modelContext, motionOfSpectra } from '../src/predict';
+import { rigidAtEnd } from '../src/rigid';
 import { samplingConfig, withDefaults } from '../src/sampling';
 import type { SharedView } from '../src/share/codec';
 import type { AppState, Samples, Settings, Source, Track } from './state';
@@ -28,6 +29,7 @@ export function sharedViewOf(s: AppState): SharedView | string {
     // the observation window the samples continue (their root is its last root)
     observation: t.history.slice((t.T - t.H) * S, t.T * S),
     spectra: sm.spectra,
+    ...(sm.rigid && rigidAtEnd(sm.rigid) ? { rigidEnd: true } : {}),
   };
   if (sm.mode === 'switch') {
     if (!sm.target) return 'These switch samples have no target to share.';
@@ -51,19 +53,22 @@ export interface Restored {
 
 /** Decoded link -> what the app shows: samples from the spectra (no model run), roots at the last observed root. */
 export function restoreShared(view: SharedView, m: Manifest, ms = 0): Restored {
-  const { J, H, N, L, C } = modelDims(m);
+  const { J, H, C } = modelDims(m);
   const source: Source = { kind: 'link', label: 'Shared link', frames: H, data: view.observation.slice(), start: 0, note: `${view.samples} sample${view.samples > 1 ? 's' : ''} decoded from a share link` };
   const base = trackFromSource(source, m);
-  const motion = dctInverse(makeDct(N, L), view.spectra, C, view.samples);
+  // the samples the link's spectra stand for: made rigid at the end when the link says so
+  const window = { observed: toModelSpace(view.observation, H, J), target: view.target, reference: view.reference };
+  const motion = motionOfSpectra(modelContext(m), view.spectra, view.samples, window, view.mode, view.parts, view.rigidEnd ? 'end' : 'off');
   const config = withDefaults(view);
   const samples: Omit<Samples, 'world'> = {
     ...config, K: view.samples, motion, spectra: view.spectra.slice(), conditioned: true, origin: 'link', ms,
+    ...(view.rigidEnd ? { rigid: 'end' as const } : {}),
     target: view.target?.slice(), reference: view.reference?.slice(),
   };
   const track = withSamples(base, samples);
   const root = rootAt(view.observation, H - 1, J);
   const target = view.target ? fromModelSpace(view.target.subarray(0, C), 1, J, root) : null;
-  const settings: Partial<Settings> = { ...samplingConfig(config), reference: view.reference ? 'link' : 'gt' };
+  const settings: Partial<Settings> = { ...samplingConfig(config), reference: view.reference ? 'link' : 'gt', rigid: !!view.rigidEnd };
   if (view.switchFrames !== undefined) settings.switchFrames = view.switchFrames;
   else if (view.target) settings.switchFrames = view.target.length / C;
   return { source, track, settings, target };

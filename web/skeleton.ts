@@ -160,6 +160,8 @@ export interface Errors {
   /** Per sample, mean over frames of the pose-vector L2 distance. */
   perSample: number[];
   best: number;
+  /** Frames of real continuation they were measured over (FDE: at the last of them). */
+  frames: number;
 }
 
 /**
@@ -168,8 +170,8 @@ export interface Errors {
  * min over samples of the mean over the predicted frames, FDE the min at the last.
  * `motion` [K][N][C] model space; `gt` [F][C] for frames H..N-1.
  */
-export function predictionErrors(motion: ArrayLike<number>, K: number, N: number, C: number, H: number, gt: ArrayLike<number>): Errors {
-  const F = N - H;
+export function predictionErrors(motion: ArrayLike<number>, K: number, N: number, C: number, H: number, gt: ArrayLike<number>, frames = N - H): Errors {
+  const F = Math.min(frames, N - H);
   const perSample: number[] = [];
   let fde = Infinity;
   for (let k = 0; k < K; k++) {
@@ -191,7 +193,7 @@ export function predictionErrors(motion: ArrayLike<number>, K: number, N: number
   }
   let best = 0;
   perSample.forEach((v, k) => { if (v < perSample[best]) best = k; });
-  return { ade: perSample[best], fde, perSample, best };
+  return { ade: perSample[best], fde, perSample, best, frames: F };
 }
 
 /** Mean per-joint distance (metres) between frames of two model-space motions, over the given channels' joints. */

@@ -8,6 +8,7 @@
  * T - H, so the timeline runs over T - H + N frames once samples exist.
  */
 import type { Manifest } from '../src/manifest';
+import type { RigidMode } from '../src/rigid';
 import type { SamplingConfig } from '../src/sampling';
 import type { SharedView } from '../src/share/codec';
 import type { TeachTrace } from '../src/teach';
@@ -51,6 +52,8 @@ export interface Samples extends SamplingConfig {
   conditioned: boolean;
   /** Where the samples came from: the model, or decoded from a share link. */
   origin: 'model' | 'link';
+  /** How they were made rigid (src/rigid.ts); absent: not at all. */
+  rigid?: RigidMode;
   ms: number;
   /** Switch: the target frames [M][C] used; control: the reference [N][C] used. */
   target?: Float64Array;
@@ -70,9 +73,10 @@ export interface Track {
   T: number;
   /** The first `observed` history frames come from the source, the rest from continued samples. */
   observed: number;
-  /** The source's real continuation after the first window [F][J][3] world, and [F][C] model space. */
+  /** The source's real continuation after the first window [G][J][3] world, and [G][C] model space: G = gtFrames frames, all F predicted ones when the clip is long enough, fewer when it ends sooner. */
   gt: Float32Array | null;
   gtModel: Float64Array | null;
+  gtFrames: number;
   samples: Samples | null;
   errors: Errors | null;
   /** How many times a sample was continued. */
@@ -84,6 +88,8 @@ export interface Settings extends SamplingConfig {
   switchFrames: number;
   /** Control reference: the ground-truth continuation, a sample index, or the reference a share link carried. */
   reference: 'gt' | 'link' | number;
+  /** Hold every bone at the observed skeleton's length (the manifest's rigid mode, else 'end'); false: the paper's protocol. */
+  rigid: boolean;
 }
 
 export interface Editor {
@@ -217,7 +223,7 @@ export function initialState(): AppState {
     sourceError: null,
     sourceBusy: null,
     track: null,
-    settings: { samples: 10, steps: 100, sampler: 'ddim', grid: 'uniform', seed: 0, mode: 'predict', parts: [], switchFrames: 50, reference: 'gt' },
+    settings: { samples: 10, steps: 100, sampler: 'ddim', grid: 'uniform', seed: 0, mode: 'predict', parts: [], switchFrames: 50, reference: 'gt', rigid: true },
     progress: null,
     predictError: null,
     predictNote: null,

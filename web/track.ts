@@ -18,12 +18,14 @@ export function trackFromSource(src: Source, m: Manifest): Track {
   for (let i = 2; i < history.length; i += 3) floor = Math.min(floor, history[i]);
   let gt: Float32Array | null = null;
   let gtModel: Float64Array | null = null;
-  if (src.start + N <= src.frames) {
-    gtModel = toModelSpace(src.data, F, J, src.start + H);
+  // the real continuation, as far as the clip goes (at most the F predicted frames)
+  const G = Math.max(0, Math.min(F, src.frames - src.start - H));
+  if (G > 0) {
+    gtModel = toModelSpace(src.data, G, J, src.start + H);
     // shown with the root held where the predictions hold theirs
-    gt = fromModelSpace(gtModel, F, J, root);
+    gt = fromModelSpace(gtModel, G, J, root);
   }
-  return { J, H, N, root, floor, history, T: H, observed: H, gt, gtModel, samples: null, errors: null, continued: 0 };
+  return { J, H, N, root, floor, history, T: H, observed: H, gt, gtModel, gtFrames: G, samples: null, errors: null, continued: 0 };
 }
 
 /** The observation of the next prediction: the last H history frames, model space. */
@@ -41,7 +43,7 @@ export function samplesToWorld(motion: Float64Array, K: number, t: Track): Float
 
 export function withSamples(t: Track, s: Omit<Samples, 'world'>): Track {
   const world = samplesToWorld(s.motion, s.K, t);
-  const errors = t.gtModel && t.continued === 0 ? predictionErrors(s.motion, s.K, t.N, 3 * (t.J - 1), t.H, t.gtModel) : null;
+  const errors = t.gtModel && t.continued === 0 ? predictionErrors(s.motion, s.K, t.N, 3 * (t.J - 1), t.H, t.gtModel, t.gtFrames) : null;
   return { ...t, samples: { ...s, world }, errors };
 }
 
@@ -53,7 +55,7 @@ export function continueWith(t: Track, k: number): Track {
   history.set(t.history);
   const from = (k * t.N + t.H) * S;
   history.set(t.samples.world.subarray(from, from + F * S), t.T * S);
-  return { ...t, history, T: t.T + F, samples: null, errors: null, gt: null, gtModel: null, continued: t.continued + 1 };
+  return { ...t, history, T: t.T + F, samples: null, errors: null, gt: null, gtModel: null, gtFrames: 0, continued: t.continued + 1 };
 }
 
 /** World pose [J][3] shown at timeline frame f for sample k (or the history when f is before the samples). */

@@ -61,7 +61,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     source: $<HTMLSelectElement>('source'), file: $<HTMLInputElement>('file'),
     obsRange: $('obs-range'), obsStart: $<HTMLInputElement>('obs-start'), obsStartText: $('obs-start-text'), obsInfo: $('obs-info'), fileError: $('file-error'),
     mode: $<HTMLSelectElement>('mode'), samples: $<HTMLInputElement>('samples'), steps: $<HTMLSelectElement>('steps'), sampler: $<HTMLSelectElement>('sampler'), grid: $<HTMLSelectElement>('grid'),
-    seed: $<HTMLInputElement>('seed'), dice: $('dice'),
+    seed: $<HTMLInputElement>('seed'), dice: $('dice'), rigid: $<HTMLInputElement>('rigid'),
     switchBox: $('switch-box'), switchFrames: $<HTMLInputElement>('switch-frames'), editTarget: $<HTMLButtonElement>('edit-target'), targetInfo: $('target-info'),
     controlBox: $('control-box'), parts: $('parts'), reference: $<HTMLSelectElement>('control-reference'),
     predict: $<HTMLButtonElement>('predict'), cancel: $<HTMLButtonElement>('cancel'),
@@ -130,6 +130,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
   el.steps.addEventListener('change', () => settings({ steps: Number(el.steps.value) }));
   el.sampler.addEventListener('change', () => settings({ sampler: el.sampler.value as SamplerKind }));
   el.grid.addEventListener('change', () => actions.setGrid(el.grid.value as GridKind));
+  el.rigid.addEventListener('change', () => settings({ rigid: el.rigid.checked }));
   el.seed.addEventListener('change', () => {
     const n = Math.max(0, Math.min(2 ** 32 - 1, Math.trunc(Number(el.seed.value)) || 0));
     el.seed.value = String(n);
@@ -284,10 +285,12 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         if (el.obsStart.value !== String(src.start)) el.obsStart.value = String(src.start);
         const sec = (f: number) => (f / m.fps).toFixed(2);
         setText(el.obsStartText, `frames ${src.start}–${src.start + H - 1} (${sec(src.start)}–${sec(src.start + H)} s)`);
-        const gt = src.start + N <= src.frames;
+        const G = Math.max(0, Math.min(N - H, src.frames - src.start - H));
         const lines = [
           `${src.label}: ${src.frames} frame${src.frames > 1 ? 's' : ''} (${sec(src.frames)} s) at ${m.fps} fps.`,
-          long ? (gt ? 'The clip continues after the window: ground truth and ADE/FDE are shown.' : `No ground truth for this window (needs ${N} frames from its start).`) : '',
+          long ? (G === N - H ? 'The clip continues after the window: ground truth and ADE/FDE are shown.'
+            : G > 0 ? `The clip continues for ${sec(G)} s of the ${sec(N - H)} s predicted: ground truth, and ADE/FDE over those ${sec(G)} s.`
+              : `No ground truth for this window (the clip ends with it).`) : '',
           src.note ? `Import: ${src.note}.` : '',
           s.sourceBusy ?? '',
         ];
@@ -313,7 +316,8 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
       if (el.sampler.value !== st.sampler) el.sampler.value = st.sampler;
       fillSelect(el.grid, GRID_LABELS.map(([g, label]): [string, string] => [g, `${label}${g === defGrid ? ' (default)' : ''}`]), st.grid);
       if (document.activeElement !== el.seed && el.seed.value !== String(st.seed)) el.seed.value = String(st.seed);
-      for (const x of [el.mode, el.samples, el.steps, el.sampler, el.grid, el.seed, el.dice as HTMLButtonElement, el.switchFrames, el.reference]) (x as HTMLInputElement).disabled = s.status === 'sampling' || !m;
+      el.rigid.checked = st.rigid;
+      for (const x of [el.mode, el.samples, el.steps, el.sampler, el.grid, el.seed, el.dice as HTMLButtonElement, el.rigid, el.switchFrames, el.reference]) (x as HTMLInputElement).disabled = s.status === 'sampling' || !m;
 
       show(el.switchBox, st.mode === 'switch');
       if (m) el.switchFrames.max = String(m.t_pred);
@@ -352,7 +356,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         }
       }
       const refOpts: [string, string][] = [];
-      if (s.track?.gt) refOpts.push(['gt', 'Real continuation of the clip']);
+      if (s.track?.gt && s.track.gtFrames === s.track.N - s.track.H) refOpts.push(['gt', 'Real continuation of the clip']);
       if (s.shared?.view.reference && s.source?.kind === 'link') refOpts.push(['link', 'The shared link\'s reference']);
       for (let k = 0; k < (s.track?.samples?.K ?? 0); k++) refOpts.push([String(k), `Sample #${k + 1}`]);
       if (!refOpts.length) refOpts.push(['gt', '— predict first, or load a long clip —']);
@@ -397,7 +401,8 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         const key = `${e.ade}|${e.fde}|${e.best}`;
         if (el.metrics.dataset.key !== key) {
           el.metrics.dataset.key = key;
-          el.metrics.replaceChildren(cell(`${e.ade.toFixed(3)} m`, `ADE, best of ${e.perSample.length}`), cell(`${e.fde.toFixed(3)} m`, `FDE, best of ${e.perSample.length}`), cell(`#${e.best + 1}`, 'closest sample'));
+          const part = m && t.gtFrames < t.N - t.H ? ` over ${(e.frames / m.fps).toFixed(2)} s` : '';
+          el.metrics.replaceChildren(cell(`${e.ade.toFixed(3)} m`, `ADE${part}, best of ${e.perSample.length}`), cell(`${e.fde.toFixed(3)} m`, `FDE${part ? ` at ${(e.frames / m!.fps).toFixed(2)} s` : ''}, best of ${e.perSample.length}`), cell(`#${e.best + 1}`, 'closest sample'));
           el.metrics.title = 'L2 norm over the whole root-relative pose vector of a frame, in metres (the paper\'s protocol), against the real continuation.';
         }
         el.metrics.dataset.ade = String(e.ade);

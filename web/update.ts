@@ -49,7 +49,7 @@ export function update(s: AppState, e: AppEvent): AppState {
         progress: null,
         predictError: null,
         status: s.status === 'done' ? 'ready' : s.status,
-        settings: { ...s.settings, reference: e.track.gt ? 'gt' : 0 },
+        settings: { ...s.settings, reference: e.track.gt && e.track.gtFrames === e.track.N - e.track.H ? 'gt' : 0 },
         shared: null,
         teach: CLOSED_TEACH,
       };
@@ -65,7 +65,7 @@ function predictionDone(s: AppState, job: Job, d: DoneOut): AppState {
   if (s.track !== job.track) return { ...s, job: null, status: s.track?.samples ? 'done' : 'ready', progress: null }; // the observation changed meanwhile
   const r = job.config;
   const track = withSamples(job.track, {
-    ...r, K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, origin: 'model', ms: d.ms,
+    ...r, K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, origin: 'model', ms: d.ms, rigid: d.rigid,
     target: job.target, reference: job.reference,
   });
   const selected = s.selected !== null && s.selected < d.samples ? s.selected : null;

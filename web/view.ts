@@ -474,7 +474,7 @@ export class View {
         const c = cellOf(k);
         main.add(sm.world, (k * t.N + t.N - 1) * S, colsFor(k), radiusFor(k), k, c.x, c.y);
         if (showTarget) ghosts.add(s.target!, 0, this.colors.target, r, -2, c.x, c.y);
-        else if (s.showGt && t.gt) ghosts.add(t.gt, (t.N - t.H - 1) * S, this.colors.gt, r, -2, c.x, c.y);
+        else if (s.showGt && t.gt && t.gtFrames === t.N - t.H) ghosts.add(t.gt, (t.gtFrames - 1) * S, this.colors.gt, r, -2, c.x, c.y);
       }
     } else if (!sm || f < t.T) {
       const i = Math.max(0, Math.min(t.T - 1, f));
@@ -486,7 +486,7 @@ export class View {
         const c = cellOf(k);
         main.add(sm.world, (k * t.N + i) * S, colsFor(k), radiusFor(k), k, c.x, c.y);
       }
-      if (s.showGt && t.gt) ghosts.add(t.gt, (Math.min(f, t.T + t.N - t.H - 1) - t.T) * S, this.colors.gt, r, -2);
+      if (s.showGt && t.gt && f - t.T < t.gtFrames) ghosts.add(t.gt, Math.max(0, f - t.T) * S, this.colors.gt, r, -2);
       if (showTarget) ghosts.add(s.target!, 0, this.colors.target, r, -2);
     }
     main.end();

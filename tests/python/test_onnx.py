@@ -248,9 +248,11 @@ def test_trace_replays_with_tiny_onnx(path):
         assert np.abs(got - A[k]).max() <= 1e-4, k
     final = dct.inverse(y)
     if rigid.at_end(mode):
-        final = rigid.project(final, lengths, parents)
-        dev = rigid.deviations(final.numpy(), lengths.numpy(), parents)
-        assert np.nanmax(dev) < 1e-9          # every bone at its observed length
+        keep = torch.from_numpy(A["mask"].astype(np.float64))[None].repeat(K, 1, 1)
+        final = rigid.project(final, lengths, parents, keep=keep)
+        free = A["mask"][:, ::3].max(axis=1) == 0                         # frames with no joint held
+        dev = rigid.deviations(final.numpy()[:, free], lengths.numpy(), parents)
+        assert free.sum() > 10 and np.nanmax(dev) < 1e-9      # every bone at its observed length there
     assert np.abs(final.numpy() - A["final_motion"]).max() <= 1e-4
 
 

@@ -58,9 +58,11 @@ describe.each(cases)('trace %s', (name) => {
     const rigid = rigidOnX0(mode) ? { parents: ctx.manifest.parents, lengths } : undefined;
     const res = await sample({ ...opts, step: stepFunction(tr.sampler), clipRadius: clip, rigid, onStep: (s) => { steps.push(s); } });
     if (rigidAtEnd(mode)) {
-      projectRigidRows(res.motion, K, K, N, ctx.manifest.parents, lengths);
-      const dev = boneDeviations(res.motion, 0, K * N, ctx.manifest.parents, lengths[0]);
-      expect(Math.max(...dev)).toBeLessThan(1e-9);
+      projectRigidRows(res.motion, K, K, N, ctx.manifest.parents, lengths, [problem.maskTime]);
+      // frames with no joint held: every bone at its observed length
+      const free = Array.from({ length: N }, (_, f) => f).filter((f) => A.mask.data.subarray(f * C, (f + 1) * C).every((v) => v === 0));
+      expect(free.length).toBeGreaterThan(10);
+      for (let k = 0; k < K; k++) for (const f of free) expect(Math.max(...boneDeviations(res.motion, (k * N + f) * C, 1, ctx.manifest.parents, lengths[0]))).toBeLessThan(1e-9);
     }
     if (rigid) {
       // the projection acted: without it the same noise gives another sample

@@ -119,7 +119,12 @@ describe('predict with a rigid mode', () => {
     }
     return p;
   }
-  const worst = (motion: Float64Array, lengths: Float64Array) => Math.max(...boneDeviations(motion, 0, 3 * ctx.N, base.parents, lengths));
+  /** The largest bone deviation over the predicted frames of the 3 samples. */
+  const worst = (motion: Float64Array, lengths: Float64Array) => {
+    let w = 0;
+    for (let k = 0; k < 3; k++) w = Math.max(w, ...boneDeviations(motion, (k * ctx.N + ctx.H) * ctx.C, ctx.N - ctx.H, base.parents, lengths));
+    return w;
+  };
 
   it('end: the samples have the observed bone lengths, the spectra are the unprojected ones, and a link decodes to the same motion', async () => {
     const lengths = observedLengths(obs, ctx.H, base.parents);
@@ -129,9 +134,9 @@ describe('predict with a rigid mode', () => {
     expect(worst(off.motion, lengths)).toBeGreaterThan(0.05);
     expect(worst(end.motion, lengths)).toBeLessThan(1e-9);
     expect(Array.from(end.spectra)).toEqual(Array.from(off.spectra));        // the same sampling run
-    const decoded = motionOfSpectra(ctx, end.spectra, 3, obs, 'end');
+    const decoded = motionOfSpectra(ctx, end.spectra, 3, { observed: obs }, 'predict', undefined, 'end');
     expect(maxAbsDiff(decoded, end.motion)).toBeLessThan(1e-12);
-    const plain = motionOfSpectra(ctx, off.spectra, 3, obs, 'off');
+    const plain = motionOfSpectra(ctx, off.spectra, 3, { observed: obs }, 'predict', undefined, 'off');
     expect(maxAbsDiff(plain, off.motion)).toBeLessThan(1e-12);
   });
 
@@ -149,6 +154,33 @@ describe('predict with a rigid mode', () => {
     expect(def.rigid).toBe('both');
     expect(Array.from(def.motion)).toEqual(Array.from(both.motion));
     expect((await predict(fakeModel(1), ctx, req)).rigid).toBe('off');          // no rigid field: off
+  });
+
+  it('control: the held parts stay on the reference exactly; the observation is kept as sampled', async () => {
+    const reference = new Float64Array(ctx.N * ctx.C);
+    for (let f = 0; f < ctx.N; f++) reference.set(obs.subarray(((f % ctx.H) * ctx.C), (f % ctx.H + 1) * ctx.C), f * ctx.C);
+    const w = { observed: obs, reference };
+    const creq = { ...req, windows: [w], mode: 'control' as const, parts: ['left_arm'] };
+    const off = await predict(fakeModel(2), ctx, { ...creq, rigid: 'off' });
+    const end = await predict(fakeModel(2), ctx, { ...creq, rigid: 'end' });
+    const held = base.groups.left_arm;
+    let moved = 0, heldDiff = 0;
+    for (let k = 0; k < 3; k++) {
+      for (let f = 0; f < ctx.N; f++) {
+        const o = (k * ctx.N + f) * ctx.C;
+        for (let j = 0; j < ctx.C / 3; j++) {
+          for (let d = 0; d < 3; d++) {
+            const diff = Math.abs(end.motion[o + 3 * j + d] - off.motion[o + 3 * j + d]);
+            if (held.includes(j) || f < ctx.H) heldDiff = Math.max(heldDiff, diff);
+            else moved = Math.max(moved, diff);
+          }
+        }
+      }
+    }
+    expect(heldDiff).toBe(0);               // held joints and observed frames: untouched
+    expect(moved).toBeGreaterThan(1e-3);    // the free joints were projected
+    const decoded = motionOfSpectra(ctx, end.spectra, 3, w, 'control', ['left_arm'], 'end');
+    expect(maxAbsDiff(decoded, end.motion)).toBeLessThan(1e-12);
   });
 
   it('a manifest with an unknown rigid mode is refused with the field named', () => {

@@ -199,6 +199,15 @@ describe('share codec: round trips', () => {
     expect('grid' in decodeShare(linkControl, man)).toBe(false);
   });
 
+  it('carries the rigid-end flag (16): it comes back, and a link without it decodes as before', () => {
+    const s = encodeShare({ ...predict3, rigidEnd: true }, man);
+    const back = decodeShare(s, man);
+    expect(back.rigidEnd).toBe(true);
+    expect(parseFields(bytesOf(s)).flags & 16).toBe(16);
+    expect(Array.from(back.spectra)).toEqual(Array.from(decodeShare(link3, man).spectra));   // the same samples
+    expect(encodeShare({ ...predict3, rigidEnd: false }, man)).toBe(link3);
+    expect('rigidEnd' in decodeShare(link3, man)).toBe(false);
+  });
   it('checks the steps against the link\'s grid', () => {
     expect(() => encodeShare({ ...predict1, steps: 12 }, man)).toThrow(/steps must divide 1000/);
     expect(() => encodeShare({ ...predict1, steps: 12, grid: 'uniform' }, man)).toThrow(ShareError);
@@ -316,7 +325,7 @@ describe('share codec: failures', () => {
       [{ steps: 0 }, 'invalid'], [{ steps: 7 }, 'invalid'], [{ steps: 999 }, 'invalid'], [{ steps: 1000 }, 'invalid'], [{ steps: 2 ** 40 }, 'invalid'],
       [{ K: 0 }, 'invalid'], [{ K: 51 }, 'invalid'], [{ K: 1e9 }, 'invalid'],
       [{ shape: [H + 1, J, L, N - H] }, 'model'], [{ shape: [H, J - 1, L, N - H] }, 'model'], [{ shape: [H, J, 19, N - H] }, 'model'],
-      [{ flags: f.flags | 16 }, 'invalid'],
+      [{ flags: f.flags | 32 }, 'invalid'],
       [{ switchFrames: 0, flags: f.flags | 1 }, 'invalid'], [{ switchFrames: N - H + 1, flags: f.flags | 1 }, 'invalid'],
       [{ parts: 0 }, 'invalid'], [{ parts: 32 }, 'invalid'], [{ parts: 2 ** 45 }, 'invalid'],
       [{ qCode: 0 }, 'invalid'], [{ qCode: 1_000_001 }, 'invalid'],
