@@ -56,6 +56,10 @@ export function installTestHook(app: App, view: () => View | null): void {
     get editorPose() { return app.get().editor.pose?.slice() ?? null; },
     editorJointScreen: (j: number) => view()?.jointScreen(j) ?? null,
     sampleScreen: (k: number) => view()?.sampleScreen(k) ?? null,
+    /** What the 3D view drew last: layout, frame, grid cells, each skeleton's joints in client pixels (web/view.ts drawnInfo). */
+    drawn: () => view()?.drawnInfo() ?? null,
+    /** The 3D view's camera: preset, viewing direction, target. */
+    camera: () => view()?.cameraInfo() ?? null,
     /** The fixed frames of the timeline [T][J][3]: the observation, then continued samples. */
     get history() { return app.get().track?.history.slice() ?? null; },
     get selected() { return app.get().selected; },
@@ -64,7 +68,7 @@ export function installTestHook(app: App, view: () => View | null): void {
     /** Longest main-thread time (ms) of the app's animation frame and progress handlers since the last reset. */
     get work() { return { ...app.work }; },
     resetWork() { Object.assign(app.work, { frame: 0, message: 0, frames: 0, messages: 0 }); },
-    get renderer() { const v = view(); return v ? { software: v.software, name: v.rendererName } : null; },
+    get renderer() { const v = view(); return v ? { software: v.software, name: v.rendererName, draws: v.stats.draws, drawMs: v.stats.drawMs } : null; },
     get errors() {
       const s = app.get();
       return { model: s.modelError, source: s.sourceError, predict: s.predictError, editor: s.editorError, webgl: s.webglError, link: s.linkError, share: s.share.error };

@@ -12,11 +12,11 @@ import { type BranchKey, maskAt, teachBranches } from '../src/teach';
 import type { AppState, Store, TeachData } from './state';
 
 export const BRANCHES = [
-  { key: 'known', short: 'Noisy observation (Eq. 5)', caption: 'Noisy observation (Eq. 5): the known frames, noised to the current step so they match the sample\'s noise level.' },
-  { key: 'unknown', short: 'Denoised sample (Eq. 6)', caption: 'Denoised sample (Eq. 6): the sample after one denoising step of the network (DDIM or DPM-Solver++), before the known part is put back.' },
-  { key: 'merged', short: 'Merged (Eq. 7)', caption: 'Merged (Eq. 7): known frames from the left, the rest from the sample, projected back onto the first L DCT coefficients.' },
-  { key: 'x0', short: 'x0 estimate', caption: 'x0 estimate: what the network thinks the clean motion is at this step (with the model\'s x0 clipping, joints beyond the skeleton\'s reach pulled back in).' },
-] as const satisfies readonly { key: BranchKey; short: string; caption: string }[];
+  { key: 'known', short: 'Noisy observation', eq: 'Eq. 5', caption: 'Noisy observation (Eq. 5): the known frames, noised to the current step so they match the sample\'s noise level.' },
+  { key: 'unknown', short: 'Denoised sample', eq: 'Eq. 6', caption: 'Denoised sample (Eq. 6): the sample after one denoising step of the network (DDIM or DPM-Solver++), before the known part is put back.' },
+  { key: 'merged', short: 'Merged', eq: 'Eq. 7', caption: 'Merged (Eq. 7): known frames from the left, the rest from the sample, projected back onto the first L DCT coefficients.' },
+  { key: 'x0', short: 'x0 estimate', eq: 'network output', caption: 'x0 estimate: what the network thinks the clean motion is at this step (with the model\'s x0 clipping, joints beyond the skeleton\'s reach pulled back in).' },
+] as const satisfies readonly { key: BranchKey; short: string; eq: string; caption: string }[];
 
 let poseMemo: { d: TeachData; step: number; out: Float32Array[] } | null = null;
 

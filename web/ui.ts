@@ -11,6 +11,7 @@ import type { Actions } from './actions';
 import { examplesFor } from './examples';
 import { sizeText } from './share';
 import { bindTeach } from './teach';
+import { exportVideo, recording } from './video';
 import { type AppState, type Layout, type Store, playhead, timelineLength } from './state';
 
 const $ = <T extends HTMLElement = HTMLElement>(id: string): T => {
@@ -53,6 +54,9 @@ interface Section {
 }
 const section = (deps: (keyof AppState)[], draw: (s: AppState) => void): Section => ({ deps, draw });
 
+/** Share and the exports need samples on screen, no job running and the pose editor closed. */
+const canUseResults = (s: AppState) => !!s.track?.samples && s.status !== 'loading' && s.status !== 'sampling' && !s.editor.open;
+
 export function bindUi(store: Store, actions: Actions): { tick(): void } {
   const el = {
     model: $<HTMLSelectElement>('model'),
@@ -72,7 +76,8 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     tagline: $('tagline'),
     shareBox: $('share-box'), shareUrl: $<HTMLInputElement>('share-url'), shareSize: $('share-size'), shareEncodeError: $('share-encode-error'),
     sharedBox: $('shared-box'), sharedText: $('shared-text'), resample: $<HTMLButtonElement>('resample'),
-    exportJson: $<HTMLButtonElement>('export-json'), exportBvh: $<HTMLButtonElement>('export-bvh'), teach: $<HTMLButtonElement>('teach'),
+    exportJson: $<HTMLButtonElement>('export-json'), exportBvh: $<HTMLButtonElement>('export-bvh'), exportVideo: $<HTMLButtonElement>('export-video'), teach: $<HTMLButtonElement>('teach'),
+    advancedSummary: $('advanced-summary'),
     linkError: $('share-error'), linkErrorText: $('share-error-text'), linkErrorClose: $('share-error-close'),
     play: $<HTMLButtonElement>('play'), timeline: $<HTMLInputElement>('timeline'), trackBg: $('track-bg'), time: $('time'), speed: $<HTMLSelectElement>('speed'),
   };
@@ -159,6 +164,12 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
   el.resample.addEventListener('click', () => actions.resample());
   el.exportJson.addEventListener('click', () => actions.exportJson());
   el.exportBvh.addEventListener('click', () => actions.exportBvh());
+  const videoProgress = (sec: number | null, total: number) => {
+    el.exportVideo.disabled = sec !== null || !canUseResults(store.get());
+    setText(el.exportVideo, sec === null ? 'Video' : `Recording ${sec.toFixed(1)} / ${total.toFixed(1)} s`);
+    el.exportVideo.dataset.recording = String(sec !== null);
+  };
+  el.exportVideo.addEventListener('click', () => void exportVideo(store, videoProgress));
   el.teach.addEventListener('click', () => actions.openTeach());
   el.linkErrorClose.addEventListener('click', () => actions.dismissLinkError());
   const teach = bindTeach(store, actions);
@@ -287,7 +298,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         const gt = src.start + N <= src.frames;
         const lines = [
           `${src.label}: ${src.frames} frame${src.frames > 1 ? 's' : ''} (${sec(src.frames)} s) at ${m.fps} fps.`,
-          long ? (gt ? 'The clip continues after the window: ground truth and ADE/FDE are shown.' : `No ground truth for this window (needs ${N} frames from its start).`) : '',
+          long ? (gt ? 'Its continuation is the ground truth (ADE/FDE).' : `No ground truth for this window (needs ${N} frames from its start).`) : '',
           src.note ? `Import: ${src.note}.` : '',
           s.sourceBusy ?? '',
         ];
@@ -313,6 +324,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
       if (el.sampler.value !== st.sampler) el.sampler.value = st.sampler;
       fillSelect(el.grid, GRID_LABELS.map(([g, label]): [string, string] => [g, `${label}${g === defGrid ? ' (default)' : ''}`]), st.grid);
       if (document.activeElement !== el.seed && el.seed.value !== String(st.seed)) el.seed.value = String(st.seed);
+      setText(el.advancedSummary, `${st.steps} ${st.sampler === 'ddim' ? 'DDIM' : 'DPM-Solver++'} steps · ${st.grid} grid · seed ${st.seed}`);
       for (const x of [el.mode, el.samples, el.steps, el.sampler, el.grid, el.seed, el.dice as HTMLButtonElement, el.switchFrames, el.reference]) (x as HTMLInputElement).disabled = s.status === 'sampling' || !m;
 
       show(el.switchBox, st.mode === 'switch');
@@ -397,7 +409,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         const key = `${e.ade}|${e.fde}|${e.best}`;
         if (el.metrics.dataset.key !== key) {
           el.metrics.dataset.key = key;
-          el.metrics.replaceChildren(cell(`${e.ade.toFixed(3)} m`, `ADE, best of ${e.perSample.length}`), cell(`${e.fde.toFixed(3)} m`, `FDE, best of ${e.perSample.length}`), cell(`#${e.best + 1}`, 'closest sample'));
+          el.metrics.replaceChildren(cell(`${e.ade.toFixed(3)} m`, `ADE · best of ${e.perSample.length}`), cell(`${e.fde.toFixed(3)} m`, `FDE · best of ${e.perSample.length}`), cell(`#${e.best + 1}`, 'closest sample'));
           el.metrics.title = 'L2 norm over the whole root-relative pose vector of a frame, in metres (the paper\'s protocol), against the real continuation.';
         }
         el.metrics.dataset.ade = String(e.ade);
@@ -408,11 +420,12 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
       setText(el.cont, s.selected !== null ? `Continue #${s.selected + 1} +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s` : `Continue +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s`);
       el.reset.disabled = !t || (!t.samples && t.continued === 0) || busy;
       // share, export, teaching view
-      const canUse = !!sm && !busy && !s.editor.open;
+      const canUse = canUseResults(s);
       el.share.disabled = !canUse;
       el.exportJson.disabled = !canUse;
       el.exportBvh.disabled = !canUse;
-      setText(el.exportBvh, sm && s.selected !== null ? `Export BVH #${s.selected + 1}` : 'Export BVH');
+      el.exportVideo.disabled = !canUse || recording.active;
+      setText(el.exportBvh, sm && s.selected !== null ? `BVH #${s.selected + 1}` : 'BVH');
       el.teach.disabled = !m || !t || busy || s.editor.open;
       const sh = s.share;
       const fresh = sh.of === (sm ?? null);
