@@ -58,6 +58,8 @@ export function installTestHook(app: App, view: () => View | null): void {
     sampleScreen: (k: number) => view()?.sampleScreen(k) ?? null,
     /** What the 3D view drew last: layout, frame, grid cells, each skeleton's joints in client pixels (web/view.ts drawnInfo). */
     drawn: () => view()?.drawnInfo() ?? null,
+    /** Client pixels of a point in track coordinates (metres, z up), as the 3D view projects it now. */
+    project: (p: number[]) => view()?.project(p) ?? null,
     /** The 3D view's camera: preset, viewing direction, target. */
     camera: () => view()?.cameraInfo() ?? null,
     /** The fixed frames of the timeline [T][J][3]: the observation, then continued samples. */

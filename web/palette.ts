@@ -40,7 +40,7 @@ export function sampleColor(k: number): number {
 export function sideShade(c: number, side: Side): number {
   if (side === 'centre') return c;
   const [h, s, l] = rgbToHsl(c);
-  return side === 'left' ? hslToRgb(h, s, Math.min(0.78, l + 0.17)) : hslToRgb(h, s, Math.max(0.14, l - 0.14));
+  return side === 'left' ? hslToRgb(h, s, Math.min(0.88, l + 0.16)) : hslToRgb(h, s, Math.max(0.12, l - 0.17));
 }
 
 /** Relative luminance-ish lightness (0..1) of 0xRRGGBB, for the tests. */

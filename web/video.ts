@@ -5,14 +5,18 @@
  *
  * Chromium's MediaRecorder writes a live WebM: no Duration in the Segment's
  * Info, so players show no length and cannot seek. `withWebmDuration` writes
- * it (first to last frame timestamp, plus one frame) into the file; the EBML
+ * it (first to last frame timestamp; the last frame is the playback's end) into the file; the EBML
  * helpers here are pure and tested in Node (tests/unit/webm.test.ts).
  */
 import { fileStem } from './export';
 import { playhead, type Store, timelineLength } from './state';
 
-/** While true the view draws every frame (no software-GL throttle, no pause while sampling). */
-export const recording = { active: false };
+/**
+ * Read by the view: while `active` it draws every frame (no software-GL
+ * throttle, no pause while sampling) at most `maxWidth` pixels wide; `redraw`
+ * asks it for one more frame (it clears the flag).
+ */
+export const recording = { active: false, maxWidth: 720, redraw: false };
 
 // ------------------------------------------------------------ EBML (WebM) helpers
 
@@ -117,8 +121,7 @@ export function frameTimes(buf: Uint8Array): { first: number; last: number; fram
       let p = e.dataAt;
       while (p < cend) {
         const c = readElement(buf, p);
-        if (!c || c.size < 0) break;
-        if (c.id === ID.Cluster) break; // an unknown-size cluster ends where the next starts
+        if (!c || c.size < 0 || c.id === ID.Cluster) break; // an unknown-size cluster ends where the next starts
         if (c.id === ID.Timecode) base = uint(buf, c.dataAt, c.size);
         const block = c.id === ID.SimpleBlock ? c : c.id === ID.BlockGroup ? children(buf, c.dataAt, c.dataAt + c.size).find((x) => x.id === ID.Block) : undefined;
         if (block) {
@@ -131,7 +134,8 @@ export function frameTimes(buf: Uint8Array): { first: number; last: number; fram
         }
         p = c.dataAt + c.size;
       }
-      at = cend;
+      if (p <= e.dataAt) break;
+      at = e.size < 0 ? p : cend;
       continue;
     }
     if (e.size < 0) break;
@@ -198,7 +202,7 @@ export function isWebm(buf: Uint8Array): boolean {
 
 // ------------------------------------------------------------ recording
 
-const TYPES = ['video/webm;codecs=vp9', 'video/webm;codecs=vp8', 'video/webm'];
+const TYPES = ['video/webm;codecs=vp8', 'video/webm;codecs=vp9', 'video/webm'];
 
 /** Why this browser cannot record the canvas, or null when it can. */
 export function videoUnsupported(canvas: HTMLCanvasElement | null): string | null {
@@ -225,49 +229,63 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
   const fps = m.fps;
   const total = n / fps;
   const type = TYPES.find((x) => MediaRecorder.isTypeSupported(x))!;
-  const stream = canvas!.captureStream(Math.min(60, fps));
-  const chunks: Blob[] = [];
-  let rec: MediaRecorder;
-  try {
-    rec = new MediaRecorder(stream, { mimeType: type, videoBitsPerSecond: 4_000_000 });
-  } catch (e) {
-    stream.getTracks().forEach((x) => x.stop());
-    return void store.set({ predictError: `Video recording failed to start: ${e instanceof Error ? e.message : String(e)}` });
-  }
-  rec.ondataavailable = (e) => { if (e.data.size) chunks.push(e.data); };
+  const frame = () => new Promise<void>((res) => requestAnimationFrame(() => res()));
   const saved = { frame: playhead.frame, playing: playhead.playing };
   recording.active = true;
   playhead.playing = false;
   playhead.frame = 0;
-  const stopped = new Promise<void>((res) => { rec.onstop = () => res(); });
+  // the view resizes its drawing buffer for the recording and draws frame 0
+  await frame();
+  await frame();
+  const stream = canvas!.captureStream(Math.min(60, fps));
+  const chunks: Blob[] = [];
+  let rec: MediaRecorder;
   try {
-    await new Promise<void>((res) => requestAnimationFrame(() => res())); // frame 0 drawn
+    rec = new MediaRecorder(stream, { mimeType: type, videoBitsPerSecond: 3_000_000 });
+  } catch (e) {
+    stream.getTracks().forEach((x) => x.stop());
+    recording.active = false;
+    playhead.frame = saved.frame;
+    playhead.playing = saved.playing;
+    return void store.set({ predictError: `Video recording failed to start: ${e instanceof Error ? e.message : String(e)}` });
+  }
+  rec.ondataavailable = (e) => { if (e.data.size) chunks.push(e.data); };
+  const stopped = new Promise<void>((res) => { rec.onstop = () => res(); });
+  const track = stream.getVideoTracks()[0] as MediaStreamTrack & { requestFrame?: () => void };
+  try {
+    // frame 0 at the file's time 0: the recorder's first frame is the one captured now (the clock starts with it)
     rec.start(250);
+    track.requestFrame?.();
     const t0 = performance.now();
-    await new Promise<void>((res) => {
-      const tick = () => {
-        const sec = (performance.now() - t0) / 1000;
-        playhead.frame = Math.min(n - 1, sec * fps);
-        progress(Math.min(sec, total), total);
-        // past the last frame by one frame interval: the last frame has been on screen for its duration
-        if (sec >= total) return res();
-        requestAnimationFrame(tick);
-      };
-      requestAnimationFrame(tick);
-    });
+    // the playhead follows the clock; the recording ends on a timer at the playback's end, with the last frame captured
+    // once more then, so the file's last timestamp is the end even when a slow renderer draws few frames
+    let raf = 0;
+    const tick = () => {
+      const sec = (performance.now() - t0) / 1000;
+      playhead.frame = Math.min(n - 1, sec * fps);
+      progress(Math.min(sec, total), total);
+      raf = requestAnimationFrame(tick);
+    };
+    raf = requestAnimationFrame(tick);
+    await new Promise<void>((res) => setTimeout(res, total * 1000));
+    cancelAnimationFrame(raf);
+    playhead.frame = n - 1;
+    track.requestFrame?.();
+    await new Promise<void>((res) => setTimeout(res, 60));
     rec.stop();
     await stopped;
   } finally {
     stream.getTracks().forEach((x) => x.stop());
     recording.active = false;
+    recording.redraw = false;
     playhead.frame = saved.frame;
     playhead.playing = saved.playing;
     progress(null, total);
   }
   const raw = new Uint8Array(await new Blob(chunks, { type }).arrayBuffer());
-  // from the first frame's timestamp to the last one's, plus the last frame's own time on screen
+  // from the first frame's timestamp to the last one's (the end of the playback)
   const ft = frameTimes(raw);
-  const bytes = ft ? withWebmDuration(raw, ft.last - ft.first + 1 / fps) : raw;
+  const bytes = ft ? withWebmDuration(raw, ft.last - ft.first) : raw;
   const url = URL.createObjectURL(new Blob([bytes as BlobPart], { type: 'video/webm' }));
   const a = document.createElement('a');
   a.href = url;

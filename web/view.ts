@@ -266,7 +266,7 @@ export class View {
   private down: { x: number; y: number; id: number } | null = null;
   private drag: { joint: number; plane: THREE.Plane } | null = null;
   private fitKey = '';
-  private drawn: { cells: Cell[]; layout: string; rects: Rect[]; frame: number; items: Drawn[] } = { cells: [], layout: 'overlay', rects: [], frame: -1, items: [] };
+  private drawn: { cells: Cell[]; layout: string; rects: Rect[]; frame: number; items: Drawn[]; selected: number | null } = { cells: [], layout: 'overlay', rects: [], frame: -1, items: [], selected: null };
   /** Direction (xy) along which the end poses stand: the camera's right when the layout was entered. */
   private endAxis: [number, number] = [1, 0];
   private resizeObs: ResizeObserver;
@@ -287,13 +287,17 @@ export class View {
   private beforeEditor: { pos: THREE.Vector3; target: THREE.Vector3 } | null = null;
   private pendingPreset: CameraPreset | null = null;
   private toolbar: HTMLElement | null;
+  private pixelRatio = 1;
+  /** The selection the last click asked for, until the state has it. */
+  private asked: number | null | undefined = undefined;
 
   constructor(private container: HTMLElement, private cb: ViewCallbacks) {
     const gl = probeWebGl();
     this.software = gl.software;
     this.rendererName = gl.renderer;
     this.renderer = new THREE.WebGLRenderer({ antialias: !gl.software, powerPreference: 'high-performance' });
-    this.renderer.setPixelRatio(gl.software ? 1 : Math.min(window.devicePixelRatio || 1, 2));
+    this.pixelRatio = gl.software ? 1 : Math.min(window.devicePixelRatio || 1, 2);
+    this.renderer.setPixelRatio(this.pixelRatio);
     this.renderer.domElement.dataset.testid = 'canvas';
     container.prepend(this.renderer.domElement);
     this.labelLayer = document.createElement('div');
@@ -548,6 +552,7 @@ export class View {
     const f = Math.floor(playhead.frame);
     const scene = sceneOf(s);
     const changed = scene.some((v, i) => v !== this.scene0[i]);
+    if (s !== this.state) this.asked = undefined;
     this.state = s;
     if (this.pendingPreset && s.track) {
       const p = this.pendingPreset;
@@ -570,7 +575,15 @@ export class View {
     // while the worker samples, playback alone does not draw (the CPU goes to the network)
     const busy = s.status === 'sampling' || s.teach.busy;
     const frameMoved = f !== this.lastFrame && (!busy || recording.active);
-    if (moved || changed || frameMoved) this.dirty = true;
+    if (moved || changed || frameMoved || recording.redraw) this.dirty = true;
+    recording.redraw = false;
+    // a recording draws a smaller buffer (the encoder reads every frame back)
+    const ratio = recording.active ? Math.min(this.pixelRatio, recording.maxWidth / this.lastSize.w) : this.pixelRatio;
+    if (ratio !== this.renderer.getPixelRatio()) {
+      this.renderer.setPixelRatio(ratio);
+      this.renderer.setSize(this.lastSize.w, this.lastSize.h, false);
+      this.dirty = true;
+    }
     if (!this.dirty) return;
     const now = performance.now();
     if (this.software && !recording.active && !changed && now - this.lastRender < 100) return; // drawn on a later frame
@@ -590,7 +603,7 @@ export class View {
       for (const b of [this.main, this.dim, this.ghosts, this.editor]) { b?.begin(); b?.end(); }
       this.shadows.begin();
       this.shadows.end();
-      this.drawn = { cells: [], layout: 'overlay', rects: [], frame: f, items: [] };
+      this.drawn = { cells: [], layout: 'overlay', rects: [], frame: f, items: [], selected: null };
       this.hideLabels(0);
       this.renderer.render(this.scene, this.camera);
       return;
@@ -637,7 +650,7 @@ export class View {
       items.push(...this.fill(s, t, f, cells, layout, sel, null));
       this.renderer.render(this.scene, this.camera);
     }
-    this.drawn = { cells, layout, rects, frame: f, items };
+    this.drawn = { cells, layout, rects, frame: f, items, selected: sel };
     this.controls.enabled = !this.drag;
     this.drawLabels(s, t, cells, layout, rects);
   }
@@ -689,7 +702,7 @@ export class View {
     for (const b of [main, dim, ghosts, editor]) b.end();
     this.shadows.end();
     this.renderer.render(this.scene, this.camera);
-    this.drawn = { cells, layout: 'teach', rects: [], frame: f, items };
+    this.drawn = { cells, layout: 'teach', rects: [], frame: f, items, selected: null };
     this.controls.enabled = true;
     // the labels: centred over each skeleton, as wide as the gap between neighbours allows (they wrap, never overlap)
     const xs = cells.map((c) => {
@@ -715,7 +728,9 @@ export class View {
       const p = xs[k];
       el.style.display = p.z < 1 ? '' : 'none';
       const x = Math.max(width / 2 + 2, Math.min(W - width / 2 - 2, p.x));
-      el.style.transform = `translate(${x}px, ${Math.max(36, p.y)}px) translate(-50%, -100%)`;
+      // below the camera buttons, inside the view
+      const y = Math.max(40 + el.offsetHeight, p.y);
+      el.style.transform = `translate(${x}px, ${y}px) translate(-50%, -100%)`;
     });
     this.hideLabels(cells.length);
     this.camera.clearViewOffset();
@@ -941,12 +956,11 @@ export class View {
     if (!d || Math.hypot(e.clientX - d.x, e.clientY - d.y) > 5 || this.state?.editor.open || !this.main) return;
     const rect = this.renderer.domElement.getBoundingClientRect();
     const x = e.clientX - rect.left, y = e.clientY - rect.top;
-    if (this.drawn.rects.length) {
-      const k = this.drawn.rects.findIndex((r) => x >= r.x && x < r.x + r.w && y >= r.y && y < r.y + r.h);
-      return this.cb.select(k >= 0 && k !== this.state?.selected ? k : null);
-    }
-    const id = this.pick(x, y);
-    this.cb.select(id === null || id === this.state?.selected ? null : id);
+    // a second click on the highlighted sample clears it (the selection this view last asked for counts, even before the state has it)
+    const cur = this.asked !== undefined ? this.asked : this.state?.selected ?? null;
+    const k = this.drawn.rects.length ? this.drawn.rects.findIndex((r) => x >= r.x && x < r.x + r.w && y >= r.y && y < r.y + r.h) : this.pick(x, y) ?? -1;
+    this.asked = k >= 0 && k !== cur ? k : null;
+    this.cb.select(this.asked);
   };
 
   private onKey = (e: KeyboardEvent): void => {
@@ -999,18 +1013,23 @@ export class View {
    * grid cells, and each skeleton's kind, id, colour (samples) and joints in
    * client pixels.
    */
-  drawnInfo(): { layout: string; frame: number; rects: Rect[]; canvas: Rect; skeletons: { kind: string; id: number; color: string | null; cell: number; joints: { x: number; y: number }[] }[] } {
+  drawnInfo(): { layout: string; frame: number; selected: number | null; rects: Rect[]; canvas: Rect; skeletons: { kind: string; id: number; color: string | null; sides: { left: string; right: string } | null; style: string; cell: number; joints: { x: number; y: number }[] }[] } {
+    const hex = (c: number) => `#${c.toString(16).padStart(6, '0')}`;
+    const sel = this.drawn.selected;
     const cr = this.renderer.domElement.getBoundingClientRect();
     return {
       layout: this.drawn.layout,
       frame: this.drawn.frame,
+      selected: sel,
       rects: this.drawn.rects.map((r) => ({ x: cr.left + r.x, y: cr.top + r.y, w: r.w, h: r.h })),
       canvas: { x: cr.left, y: cr.top, w: cr.width, h: cr.height },
       skeletons: this.drawn.items.map((it) => ({
         kind: it.kind,
         id: it.id,
         cell: it.cell,
-        color: it.kind === 'sample' ? `#${sampleColor(it.id).toString(16).padStart(6, '0')}` : null,
+        color: it.kind === 'sample' ? hex(sampleColor(it.id)) : null,
+        sides: it.kind === 'sample' ? { left: hex(sideShade(sampleColor(it.id), 'left')), right: hex(sideShade(sampleColor(it.id), 'right')) } : null,
+        style: it.kind !== 'sample' || it.cell >= 0 || sel === null ? 'normal' : sel === it.id ? 'highlighted' : 'dimmed',
         joints: this.screenJoints(it).map((p) => ({ x: cr.left + p.x, y: cr.top + p.y })),
       })),
     };

@@ -92,10 +92,13 @@ export async function waitStatus(page, statuses, timeout = 120_000) {
 
 export const byTest = (id) => `[data-testid="${id}"]`;
 
-/** Set a <select> or <input> by test id and fire change. */
+/** Set a <select> or <input> by test id and fire change (a closed <details> around it, the Advanced group, is opened first). */
 export async function setField(page, id, value) {
   const el = page.locator(byTest(id));
-  const tag = await el.evaluate((e) => e.tagName);
+  const tag = await el.evaluate((e) => {
+    for (let d = e.closest('details'); d; d = d.parentElement?.closest('details')) d.open = true;
+    return e.tagName;
+  });
   if (tag === 'SELECT') {
     await el.selectOption(String(value));
   } else {
