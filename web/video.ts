@@ -5,7 +5,7 @@
  *
  * Chromium's MediaRecorder writes a live WebM: no Duration in the Segment's
  * Info, so players show no length and cannot seek. `withWebmDuration` writes
- * it (first to last frame timestamp; the last frame is the playback's end) into the file; the EBML
+ * it (the playback's length, or the last frame's timestamp if later) into the file; the EBML
  * helpers here are pure and tested in Node (tests/unit/webm.test.ts).
  */
 import { fileStem } from './export';
@@ -253,10 +253,15 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
   const stopped = new Promise<void>((res) => { rec.onstop = () => res(); });
   const track = stream.getVideoTracks()[0] as MediaStreamTrack & { requestFrame?: () => void };
   try {
-    // frame 0 at the file's time 0: the recorder's first frame is the one captured now (the clock starts with it)
+    // frame 0 at the file's time 0: the recorder starts with the first frame it gets (frame 0, held until then); the
+    // playback's clock starts at that moment, which the start event's timeStamp tells even when it is dispatched late
+    const asked = performance.now();
+    const started = new Promise<number>((res) => { rec.onstart = (e) => res(e.timeStamp); });
     rec.start(250);
+    recording.redraw = true;
     track.requestFrame?.();
-    const t0 = performance.now();
+    const at = await Promise.race([started, new Promise<number>((res) => setTimeout(() => res(NaN), 1500))]);
+    const t0 = at >= asked && at <= performance.now() ? at : performance.now();
     // the playhead follows the clock; the recording ends on a timer at the playback's end, with the last frame captured
     // once more then, so the file's last timestamp is the end even when a slow renderer draws few frames
     let raf = 0;
@@ -267,7 +272,7 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
       raf = requestAnimationFrame(tick);
     };
     raf = requestAnimationFrame(tick);
-    await new Promise<void>((res) => setTimeout(res, total * 1000));
+    await new Promise<void>((res) => setTimeout(res, Math.max(0, t0 + total * 1000 - performance.now())));
     cancelAnimationFrame(raf);
     playhead.frame = n - 1;
     track.requestFrame?.();
@@ -283,9 +288,10 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
     progress(null, total);
   }
   const raw = new Uint8Array(await new Blob(chunks, { type }).arrayBuffer());
-  // from the first frame's timestamp to the last one's (the end of the playback)
+  // the recording spans the playback from its first frame (time 0) to its end: the last frame captured stays on screen
+  // until then (a slow renderer or a late capture of the final frame leaves the last timestamp before the end)
   const ft = frameTimes(raw);
-  const bytes = ft ? withWebmDuration(raw, ft.last - ft.first) : raw;
+  const bytes = ft ? withWebmDuration(raw, Math.max(ft.last - ft.first, total)) : raw;
   const url = URL.createObjectURL(new Blob([bytes as BlobPart], { type: 'video/webm' }));
   const a = document.createElement('a');
   a.href = url;
