@@ -119,6 +119,7 @@ for (const size of SIZES) {
     await setField(page, 'steps', 100);
     await page.evaluate(() => { document.querySelector('[data-testid="advanced"]').open = false; document.querySelector('.panel').scrollTop = 0; });
     const ids = ['predict', 'cancel', 'progress', 'metrics', 'share', 'export-json', 'export-bvh', 'export-video', 'layout'];
+    await page.waitForFunction(() => !document.querySelector('[data-testid="predict"]').disabled);
     await page.locator(byTest('predict')).dispatchEvent('click');
     await waitStatus(page, 'sampling', 10_000);
     await page.waitForFunction(() => /step [1-9]/.test(document.querySelector('[data-testid="progress"]').textContent), null, { timeout: 60_000 });
