@@ -282,6 +282,14 @@ test('floor grid and contact shadows; camera presets and their keys; the hint', 
   const hist = await page.evaluate(() => window.__humanmac.history);
   const S = m.J * 3, last = (t.T - 1) * S;
   const feet = m.joints.map((n, j) => (/foot|toe|ankle/i.test(n) ? j : -1)).filter((j) => j >= 0);
+  // the rest pose is on screen: the drawn foot is where the rest pose's foot projects
+  await page.waitForFunction(([j, p]) => {
+    const d = window.__humanmac.drawn();
+    const sk = d?.skeletons.find((x) => x.kind === 'history');
+    const q = window.__humanmac.project(p);
+    return sk && q && Math.hypot(sk.joints[j].x - q.x, sk.joints[j].y - q.y) < 1.5;
+  }, [feet[0], [hist[last + feet[0] * 3], hist[last + feet[0] * 3 + 1], hist[last + feet[0] * 3 + 2]]], { timeout: 10_000, polling: 50 });
+  await page.waitForTimeout(300);
   const floorZ = Math.min(...feet.map((j) => hist[last + j * 3 + 2]));
   // beside each foot (outside its joint's sphere, inside its shadow) and a floor point away from the figure and the grid lines
   // (in front of and behind each foot; the lighter of the two, as the leg above may hide one)
