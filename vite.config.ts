@@ -12,9 +12,14 @@
  *   <meta> in dist/index.html (so any static host serves it) and as a header
  *   from `vite preview`. The dev server has none: Vite's dev client injects
  *   inline styles and scripts.
+ * - The service worker web/sw.ts is built to dist/sw.js with the precache list
+ *   written into it (`precacheList`: the emitted bundle, onnxruntime's files,
+ *   the manifests, the default model of public/models/index.json and its
+ *   examples, each with its sha256; the list's hash names its cache).
  */
+import { createHash } from 'node:crypto';
 import { createReadStream, existsSync, readFileSync, readdirSync, statSync } from 'node:fs';
-import { join, resolve } from 'node:path';
+import { join, relative, resolve } from 'node:path';
 import { type Plugin, defineConfig } from 'vite';
 
 const ROOT = import.meta.dirname;
@@ -145,11 +150,90 @@ function examplesIndex(): Plugin {
   };
 }
 
+interface PrecacheEntry {
+  url: string;
+  sha256: string;
+  bytes: number;
+}
+
+const sha256 = (b: Uint8Array | string) => createHash('sha256').update(b).digest('hex');
+
+function filesUnder(dir: string): string[] {
+  if (!existsSync(dir)) return [];
+  return readdirSync(dir, { withFileTypes: true }).flatMap((d) => (d.isDirectory() ? filesUnder(join(dir, d.name)) : d.isFile() ? [join(dir, d.name)] : []));
+}
+
+/**
+ * The files the service worker keeps for offline use: everything the build
+ * emitted (`emitted`: path -> bytes; the service worker itself excluded), and
+ * from `publicDir` its top-level files (the favicon), the model index and
+ * every manifest it lists, the default model's .onnx and the default model's
+ * examples (examples/<id>/ and examples/<variant_of>/). Other models' .onnx
+ * files are not in it (they are cached by the inference worker when used).
+ */
+export function precacheList(emitted: Map<string, Uint8Array>, publicDir: string): { version: string; entries: PrecacheEntry[] } {
+  const files = new Map(emitted);
+  const add = (abs: string) => files.set(relative(publicDir, abs).split('\\').join('/'), readFileSync(abs));
+  for (const d of readdirSync(publicDir, { withFileTypes: true })) if (d.isFile()) add(join(publicDir, d.name));
+  const models = join(publicDir, 'models');
+  const indexFile = join(models, 'index.json');
+  if (existsSync(indexFile)) {
+    add(indexFile);
+    const index = JSON.parse(readFileSync(indexFile, 'utf8')) as { models: { id: string; manifest: string; default?: boolean }[] };
+    const def = index.models.find((m) => m.default) ?? index.models[0];
+    for (const e of index.models) {
+      const file = join(models, e.manifest);
+      add(file);
+      if (e !== def) continue;
+      const man = JSON.parse(readFileSync(file, 'utf8')) as { id: string; onnx: string; variant_of?: string };
+      add(join(models, man.onnx));
+      for (const id of new Set([man.id, man.variant_of].filter((x): x is string => !!x))) filesUnder(join(publicDir, 'examples', id)).forEach(add);
+    }
+  }
+  const entries = [...files].filter(([url]) => url !== 'sw.js' && !url.endsWith('.map')).sort(([a], [b]) => (a < b ? -1 : a > b ? 1 : 0)).map(([url, b]) => ({ url, sha256: sha256(b), bytes: b.byteLength }));
+  return { version: sha256(JSON.stringify(entries)).slice(0, 16), entries };
+}
+
+/** dist/sw.js from web/sw.ts, its `__HUMANMAC_PRECACHE__` replaced by the precache list of this build. */
+function serviceWorker(): Plugin {
+  let publicDir = '';
+  const placeholder = '__HUMANMAC_PRECACHE__';
+  return {
+    name: 'humanmac:sw',
+    apply: 'build',
+    enforce: 'post',
+    configResolved(c) {
+      publicDir = c.publicDir;
+    },
+    buildStart() {
+      this.emitFile({ type: 'chunk', id: resolve(ROOT, 'web/sw.ts'), fileName: 'sw.js' });
+    },
+    generateBundle: {
+      order: 'post',
+      handler(_opts, bundle) {
+        const sw = bundle['sw.js'];
+        if (!sw || sw.type !== 'chunk') throw new Error('sw: the build has no sw.js chunk');
+        if (sw.imports.length || sw.dynamicImports.length || sw.exports.length) throw new Error(`sw: sw.js must be one classic script (imports ${sw.imports.join(', ')}; exports ${sw.exports.join(', ')})`);
+        const emitted = new Map<string, Uint8Array>();
+        for (const [name, f] of Object.entries(bundle)) {
+          if (name === 'sw.js') continue;
+          emitted.set(name, f.type === 'chunk' ? Buffer.from(f.code) : typeof f.source === 'string' ? Buffer.from(f.source) : f.source);
+        }
+        if (!emitted.has('index.html')) throw new Error('sw: index.html is not in the bundle yet');
+        const list = precacheList(emitted, publicDir);
+        const n = sw.code.split(placeholder).length - 1;
+        if (n !== 1) throw new Error(`sw: expected one ${placeholder} in sw.js, found ${n}`);
+        sw.code = sw.code.replace(placeholder, JSON.stringify(list));
+      },
+    },
+  };
+}
+
 export default defineConfig({
   root: ROOT,
   base: './',
   publicDir: 'public',
-  plugins: [ortRuntime(), examplesIndex(), contentSecurityPolicy()],
+  plugins: [ortRuntime(), examplesIndex(), contentSecurityPolicy(), serviceWorker()],
   resolve: {
     // the build without the embedded loader: it loads ort-wasm-*.mjs/.wasm from
     // env.wasm.wasmPaths only, so the 27 MB .wasm is not emitted a second time

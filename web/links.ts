@@ -3,7 +3,8 @@ import { gridSuffix } from '../src/grid';
 import { ShareError, decodeShare, encodeShare, readShareHeader, shareUrl } from '../src/share/codec';
 import { type App, errorText } from './app';
 import { cancelJob } from './jobs';
-import { loadModel, useDefaultModel } from './models';
+import type { Manifest } from '../src/manifest';
+import { loadModel, manifestOf, sameSkeletonAs, useDefaultModel, workerManifest } from './models';
 import { useDefaultSource } from './observation';
 import { restoreShared, sharedViewOf } from './share';
 import { CLOSED_EDITOR, CLOSED_TEACH, playhead, rememberSource } from './state';
@@ -51,9 +52,11 @@ function linkFailed(e: unknown, first: boolean): string {
 }
 
 /**
- * Open a share link: pick (and load, when needed) the model it names, decode it
- * against that manifest, and show its samples without running the model. Any
- * failure leaves a banner and the default (or current) view.
+ * Open a share link: decode it against the manifest of the model it names and
+ * show its samples at once, without running the model; when the link is for
+ * a model other than the one loaded, that model then loads behind the samples
+ * (for Re-sample and new predictions). Any failure leaves a banner and the
+ * default (or current) view.
  */
 export async function openLink(app: App, payload: string, first: boolean): Promise<void> {
   const { store } = app;
@@ -75,34 +78,57 @@ export async function openLink(app: App, payload: string, first: boolean): Promi
   }
   cancelJob(app, 'predict');
   const switched = s.modelId !== entry.id || !s.manifest;
-  if (switched) {
-    const ok = await loadModel(app, entry.id, { skipSource: true });
-    if (!ok) {
-      store.set({ linkError: `Could not open the shared link: the model ${entry.label} did not load.` });
-      if (first && !store.get().manifest) await useDefaultModel(app);
-      else if (!store.get().source) await useDefaultSource(app);
-      return;
-    }
-  }
-  const m = store.get().manifest!;
-  const t0 = performance.now();
+  let m: Manifest;
   try {
-    const view = decodeShare(payload, m);
-    const r = restoreShared(view, m, performance.now() - t0);
-    cancelJob(app, 'teach');
-    store.set((st) => ({
-      source: r.source, recent: rememberSource(st.recent, r.source), sourceError: null, track: r.track, selected: null, progress: null, predictError: null,
-      settings: { ...st.settings, ...r.settings }, target: r.target,
-      editor: CLOSED_EDITOR,
-      shared: { view, bytes: new TextEncoder().encode(location.href).length }, linkError: null, teach: CLOSED_TEACH,
-      status: 'done',
-      predictNote: `Shared view: ${view.samples} sample${view.samples > 1 ? 's' : ''} (${view.mode}, ${view.steps} ${view.sampler.toUpperCase()} steps${gridSuffix(view.grid)}, seed ${view.seed}) decoded from the link, not re-run.`,
-    }));
-    playhead.frame = 0;
-    playhead.playing = true;
+    m = switched ? await manifestOf(entry) : s.manifest!;
   } catch (e) {
-    store.set({ linkError: linkFailed(e, first || switched) });
-    // a new model needs an observation of its own skeleton
-    if (first || switched || !store.get().source) await useDefaultSource(app);
+    store.set({ linkError: `Could not open the shared link: the model ${entry.label} did not load (${errorText(e)}). ${first ? 'The app opened its default view instead.' : 'The current view is unchanged.'}` });
+    if (first) await useDefaultModel(app);
+    return;
   }
+  const t0 = performance.now();
+  let view, r;
+  try {
+    view = decodeShare(payload, m);
+    r = restoreShared(view, m, performance.now() - t0);
+  } catch (e) {
+    store.set({ linkError: linkFailed(e, first) });
+    if (first) await useDefaultModel(app);
+    return;
+  }
+  cancelJob(app, 'teach');
+  const prev = store.get().manifest;
+  const samples = view.samples;
+  store.set((st) => ({
+    ...(switched
+      ? {
+        manifest: m, modelId: entry.id, status: 'loading' as const,
+        // a remembered file, pose or link belongs to its skeleton
+        recent: rememberSource(prev && sameSkeletonAs(prev, m) ? st.recent : { file: null, pose: null, link: null }, r.source),
+      }
+      : { status: 'done' as const, recent: rememberSource(st.recent, r.source) }),
+    source: r.source, sourceError: null, track: r.track, selected: null, progress: null, predictError: null,
+    settings: { ...st.settings, ...r.settings }, target: r.target,
+    editor: CLOSED_EDITOR,
+    shared: { view, bytes: new TextEncoder().encode(location.href).length }, linkError: null, teach: CLOSED_TEACH,
+    predictNote: `Shared view: ${samples} sample${samples > 1 ? 's' : ''} (${view.mode}, ${view.steps} ${view.sampler.toUpperCase()} steps${gridSuffix(view.grid)}, seed ${view.seed}) decoded from the link, not re-run.`,
+  }));
+  playhead.frame = 0;
+  playhead.playing = true;
+  // the frame after the next one: the samples are on screen (bench/app-load.mjs, tests/e2e/host.test.mjs read this mark)
+  requestAnimationFrame(() => requestAnimationFrame(() => performance.mark('link-samples-drawn')));
+  if (!switched) return;
+  if (await loadModel(app, entry.id, { keepView: true })) return;
+  if (store.get().manifest !== m) return; // something else replaced the view meanwhile
+  const had = workerManifest();
+  if (had && had !== m) {
+    // the worker still runs the previous model: its view comes back, the link's samples (another model's) go
+    store.set((st) => ({
+      manifest: had, modelId: had.id,
+      settings: { ...st.settings, steps: had.default_steps, sampler: had.default_sampler, grid: had.default_grid ?? 'uniform', mode: 'predict', parts: [], reference: 'gt' },
+      linkError: `The shared link's samples were shown, but its model ${entry.label} did not load; back to ${had.id}.`,
+    }));
+    await useDefaultSource(app);
+  }
+  // no model at all: the link's samples stay on screen and the model's error says why it did not load
 }

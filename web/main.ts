@@ -12,7 +12,8 @@ import { createApp, errorText } from './app';
 import { editorActive, editorDrag } from './editor';
 import { installTestHook } from './hook';
 import { openLink } from './links';
-import { readModelIndex, useDefaultModel } from './models';
+import { describeModels, readModelIndex, useDefaultModel } from './models';
+import { startServiceWorker } from './sw-register';
 import { playhead, timelineLength } from './state';
 import { bindUi } from './ui';
 import { View } from './view';
@@ -63,6 +64,7 @@ async function init(): Promise<void> {
   const gpu = 'gpu' in navigator && !!(navigator as Navigator & { gpu?: unknown }).gpu;
   const models = await readModelIndex(app.baseUrl);
   store.set({ models, hasWebGPU: gpu, wantWebGPU: gpu && app.params.get('webgpu') === '1' });
+  void describeModels(app);
   const payload = payloadFromUrl(location.href);
   if (payload !== null) await openLink(app, payload, true);
   else await useDefaultModel(app);
@@ -79,4 +81,10 @@ window.addEventListener('unhandledrejection', (e) => {
   store.set({ predictError: `Unexpected error: ${errorText(e.reason)}` });
 });
 
-void init();
+void (async () => {
+  // on a host without COOP/COEP headers the first visit reloads once, under the service worker
+  const sw = await startServiceWorker(app.baseUrl);
+  if (sw.reloading) return;
+  await init();
+  sw.complete();
+})();
