@@ -62,7 +62,7 @@ export async function startServiceWorker(baseUrl: string): Promise<ServiceWorker
   // controlled but not isolated (the browser ignores the headers), or reloaded once already: run as is
   if (sw.controller || session('get')) return run;
   const controlled = new Promise<void>((r) => sw.addEventListener('controllerchange', () => r(), { once: true }));
-  const reg = await registered;
+  const reg = await within(registered, 10_000);
   const w = reg && (reg.installing ?? reg.waiting ?? reg.active);
   if (!reg || !w || !(await within(activated(w), 10_000))) return run;
   // activation claims the pages; one loaded with a hard reload is claimed on request

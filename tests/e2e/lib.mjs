@@ -30,8 +30,10 @@ function recordCsp(list, text, expected) {
  * collects console errors and uncaught exceptions; `csp` every CSP violation
  * reported in the pages (securitypolicyviolation events) and their workers'
  * consoles. Set `app.cspExpected = true` while a test provokes one on purpose.
+ * `serviceWorkers`: 'block' (default: the app runs without its service worker,
+ * so page.route sees every request) or 'allow' (tests/e2e/host.test.mjs).
  */
-export async function launch({ args = [], viewport = { width: 1360, height: 820 } } = {}) {
+export async function launch({ args = [], viewport = { width: 1360, height: 820 }, serviceWorkers = 'block' } = {}) {
   const dir = mkdtempSync(join(tmpdir(), 'humanmac-e2e-'));
   // launchPersistentContext is how playwright takes a --user-data-dir
   const context = await chromium.launchPersistentContext(dir, {
@@ -40,6 +42,7 @@ export async function launch({ args = [], viewport = { width: 1360, height: 820 
     args: [...BASE_ARGS, ...args],
     viewport,
     deviceScaleFactor: 1,
+    serviceWorkers,
   });
   const errors = [];
   const csp = [];
