@@ -46,6 +46,8 @@ export function shareView(app: App): void {
   }
 }
 
+const within = (p: Promise<void>, ms: number) => Promise.race([p, new Promise<void>((r) => setTimeout(r, ms))]);
+
 function linkFailed(e: unknown, first: boolean): string {
   const why = (e instanceof ShareError ? e.message : errorText(e)).replace(/[\s.]+$/, '');
   return `Could not open the shared link: ${why}${/[?!]$/.test(why) ? '' : '.'} ${first ? 'The app opened its default view instead.' : 'The current view is unchanged.'}`;
@@ -116,8 +118,13 @@ export async function openLink(app: App, payload: string, first: boolean): Promi
   playhead.frame = 0;
   playhead.playing = true;
   // the frame after the next one: the samples are on screen (bench/app-load.mjs, tests/e2e/host.test.mjs read this mark)
-  requestAnimationFrame(() => requestAnimationFrame(() => performance.mark('link-samples-drawn')));
+  const drawn = new Promise<void>((res) => requestAnimationFrame(() => requestAnimationFrame(() => {
+    performance.mark('link-samples-drawn');
+    res();
+  })));
   if (!switched) return;
+  // the model's download and start-up (worker threads) begin once the samples are drawn, not competing with that first draw
+  await within(drawn, 1000);
   if (await loadModel(app, entry.id, { keepView: true })) return;
   if (store.get().manifest !== m) return; // something else replaced the view meanwhile
   const had = workerManifest();

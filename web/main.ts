@@ -6,6 +6,7 @@
  * `update(state, event)` (web/update.ts) -> store -> ui.ts and view.ts.
  */
 import './style.css';
+import { completeOffline } from './sw-gate'; // first: on a first visit that reloads under the service worker, nothing below runs
 import { payloadFromUrl } from '../src/share/codec';
 import { createActions } from './actions';
 import { createApp, errorText } from './app';
@@ -13,7 +14,6 @@ import { editorActive, editorDrag } from './editor';
 import { installTestHook } from './hook';
 import { openLink } from './links';
 import { describeModels, readModelIndex, useDefaultModel } from './models';
-import { startServiceWorker } from './sw-register';
 import { playhead, timelineLength } from './state';
 import { bindUi } from './ui';
 import { View } from './view';
@@ -64,10 +64,10 @@ async function init(): Promise<void> {
   const gpu = 'gpu' in navigator && !!(navigator as Navigator & { gpu?: unknown }).gpu;
   const models = await readModelIndex(app.baseUrl);
   store.set({ models, hasWebGPU: gpu, wantWebGPU: gpu && app.params.get('webgpu') === '1' });
-  void describeModels(app);
   const payload = payloadFromUrl(location.href);
   if (payload !== null) await openLink(app, payload, true);
   else await useDefaultModel(app);
+  void describeModels(app);
   // a link pasted into this tab's address bar
   window.addEventListener('hashchange', () => {
     const p = payloadFromUrl(location.href);
@@ -81,10 +81,4 @@ window.addEventListener('unhandledrejection', (e) => {
   store.set({ predictError: `Unexpected error: ${errorText(e.reason)}` });
 });
 
-void (async () => {
-  // on a host without COOP/COEP headers the first visit reloads once, under the service worker
-  const sw = await startServiceWorker(app.baseUrl);
-  if (sw.reloading) return;
-  await init();
-  sw.complete();
-})();
+void init().then(completeOffline);
