@@ -49,20 +49,23 @@ const NONE: ServiceWorkerStart = Object.freeze({ reloading: false, complete: () 
 export async function startServiceWorker(baseUrl: string): Promise<ServiceWorkerStart> {
   if (!import.meta.env.PROD || !('serviceWorker' in navigator)) return NONE;
   const sw = navigator.serviceWorker;
-  const registered = sw.register(new URL('sw.js', baseUrl).href, { scope: new URL('./', baseUrl).href }).catch(() => null); // null: e.g. service workers disabled
+  let registered: Promise<ServiceWorkerRegistration | null> | null = null;
+  // null: e.g. service workers disabled
+  const register = () => (registered ??= sw.register(new URL('sw.js', baseUrl).href, { scope: new URL('./', baseUrl).href }).catch(() => null));
   const complete = () => {
-    void registered.then((r) => r && within(sw.ready, 30_000)).then((r) => r?.active?.postMessage({ type: 'complete' }));
+    void register().then((r) => r && within(sw.ready, 30_000)).then((r) => r?.active?.postMessage({ type: 'complete' }));
   };
   const run = { reloading: false, complete };
   if (crossOriginIsolated) {
-    // the server sent the headers: the service worker only keeps the files for offline use; the app starts at once
+    // isolated already (the server's headers, or this service worker's): it is registered, or updated, only
+    // once the app is up (`complete`), so a first visit's start-up does not share the CPU with its install
     session('remove');
     return run;
   }
   // controlled but not isolated (the browser ignores the headers), or reloaded once already: run as is
   if (sw.controller || session('get')) return run;
   const controlled = new Promise<void>((r) => sw.addEventListener('controllerchange', () => r(), { once: true }));
-  const reg = await within(registered, 10_000);
+  const reg = await within(register(), 10_000);
   const w = reg && (reg.installing ?? reg.waiting ?? reg.active);
   if (!reg || !w || !(await within(activated(w), 10_000))) return run;
   // activation claims the pages; one loaded with a hard reload is claimed on request
