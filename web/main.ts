@@ -6,13 +6,14 @@
  * `update(state, event)` (web/update.ts) -> store -> ui.ts and view.ts.
  */
 import './style.css';
+import { completeOffline } from './sw-gate'; // first: on a first visit that reloads under the service worker, nothing below runs
 import { payloadFromUrl } from '../src/share/codec';
 import { createActions } from './actions';
 import { createApp, errorText } from './app';
 import { editorActive, editorDrag } from './editor';
 import { installTestHook } from './hook';
 import { openLink } from './links';
-import { readModelIndex, useDefaultModel } from './models';
+import { describeModels, readModelIndex, useDefaultModel } from './models';
 import { playhead, timelineLength } from './state';
 import { bindUi } from './ui';
 import { View } from './view';
@@ -66,6 +67,7 @@ async function init(): Promise<void> {
   const payload = payloadFromUrl(location.href);
   if (payload !== null) await openLink(app, payload, true);
   else await useDefaultModel(app);
+  void describeModels(app);
   // a link pasted into this tab's address bar
   window.addEventListener('hashchange', () => {
     const p = payloadFromUrl(location.href);
@@ -79,4 +81,4 @@ window.addEventListener('unhandledrejection', (e) => {
   store.set({ predictError: `Unexpected error: ${errorText(e.reason)}` });
 });
 
-void init();
+void init().then(completeOffline);
