@@ -1,24 +1,32 @@
 /**
- * npm run bench [-- --model public/models/<id>.json] [--configs 10x100,10x20] [--no-browser] [--no-python]
+ * npm run bench [-- --model public/models/<id>.json] [--configs 10x100,10x20] [--observation example|synthetic]
+ *                  [--no-browser] [--no-python] [--no-app] [--app-reps 5]
  *
  * Times whole predictions (one window, K samples, DDIM) in: the Python reference
  * sampler (PyTorch), Node with onnxruntime-web WASM at 1 and 2 threads, Node with
  * onnxruntime-node, and headless Chromium with onnxruntime-web WASM at 1 and 2
  * threads; prints one table with the ratios to PyTorch and the share of time spent
- * outside the network. Not a test: numbers depend on the machine and its load.
+ * outside the network. Then the in-app rows (bench/app.ts): the built app in headless
+ * Chromium, click on Predict to the samples drawn, at the app's defaults, with the
+ * ratio to the sampler-only Chromium row of the same configuration. Every run predicts
+ * from the app's first example clip unless --observation synthetic. Not a test:
+ * numbers depend on the machine and its load.
  */
 import { spawnSync } from 'node:child_process';
-import { existsSync } from 'node:fs';
+import { existsSync, readFileSync } from 'node:fs';
 import { join, resolve, basename } from 'node:path';
-import { type BenchRow, rowKey } from './common';
+import { appRows, type AppRow } from './app';
+import { type BenchRow, configKey, rowKey } from './common';
 
 const ROOT = resolve(new URL('.', import.meta.url).pathname, '..');
 const args = process.argv.slice(2);
 const opt = (k: string) => { const i = args.indexOf(`--${k}`); return i >= 0 ? args[i + 1] : undefined; };
 const flag = (k: string) => args.includes(`--${k}`);
-const manPath = resolve(opt('model') ?? join(ROOT, 'public', 'models', 'h36m-web.json'));
+const manPath = resolve(opt('model') ?? join(ROOT, 'public', 'models', 'h36m-web.fp16.json'));
 const configs = opt('configs') ?? '';
+const observation = opt('observation') === 'synthetic' ? 'synthetic' : 'example';
 const rows: BenchRow[] = [];
+const inApp: AppRow[] = [];
 
 function collect(cmd: string, argv: string[], label: string): void {
   process.stderr.write(`bench: ${label} ...\n`);
@@ -48,7 +56,7 @@ async function browser(): Promise<void> {
       process.stderr.write(`bench: chromium wasm ${threads} thread(s) ...\n`);
       const page = await browser.newPage();
       const id = basename(manPath, '.json');
-      await page.goto(`http://127.0.0.1:${port}/?model=${id}&threads=${threads}${configs ? `&configs=${configs}` : ''}`);
+      await page.goto(`http://127.0.0.1:${port}/?model=${id}&threads=${threads}&observation=${observation}${configs ? `&configs=${configs}` : ''}`);
       await page.waitForFunction(() => window.__bench?.done === true, null, { timeout: 900_000, polling: 500 });
       const res = await page.evaluate(() => window.__bench!);
       if (res.error) process.stderr.write(`bench: chromium failed: ${res.error}\n`);
@@ -67,7 +75,7 @@ function table(): void {
   const keys = [...new Set(rows.map((r) => rowKey(r)))];
   const ref = runtimes.find((r) => r.startsWith('python'));
   const pad = (s: string, n: number) => s.padStart(n);
-  console.log(`\nmodel ${basename(manPath)}; one window (rows: K x steps, DDIM unless marked); whole prediction in ms, median of 5 runs (ratio to ${ref ?? 'PyTorch'}) [share of time outside the network]`);
+  console.log(`\nmodel ${basename(manPath)}; one window, ${observation === 'example' ? "the app's first example clip" : 'the synthetic observation'} (rows: K x steps, DDIM unless marked); whole prediction in ms, median of 5 runs (ratio to ${ref ?? 'PyTorch'}) [share of time outside the network]`);
   console.log(pad('K x steps', 10) + runtimes.map((r) => pad(r, 30)).join(''));
   for (const k of keys) {
     let line = pad(k, 10);
@@ -84,17 +92,41 @@ function table(): void {
   }
 }
 
+/** The in-app rows beside the sampler-only Chromium rows of the same configuration. */
+function appTable(): void {
+  if (!inApp.length) return;
+  console.log(`\nin the app (vite build + preview, headless Chromium, its default model and settings, ${inApp[0].backend} ${inApp[0].threads} thread(s)): click on Predict to the samples drawn, ms (ratio to the sampler-only Chromium row of the same configuration and threads)`);
+  for (const r of inApp) {
+    const k = configKey({ samples: r.K, steps: r.steps, sampler: r.sampler as BenchRow['sampler'], grid: r.grid as BenchRow['grid'] });
+    const same = r.model === basename(manPath, '.json');
+    const base = same ? rows.find((x) => x.runtime === `chromium-wasm-${r.threads}t` && rowKey(x) === k) : undefined;
+    const ratio = base ? ` (${(r.click_to_drawn_ms / base.total_ms).toFixed(2)}x chromium-wasm-${r.threads}t ${base.total_ms.toFixed(0)} ms)`
+      : same ? ' (no sampler-only row of this configuration: add it with --configs)' : ` (the app loaded ${r.model}, not ${basename(manPath, '.json')}: no ratio)`;
+    console.log(`${k.padStart(10)}  ${r.which.padEnd(12)} ${r.click_to_drawn_ms.toFixed(0).padStart(6)} ms${ratio}; the worker's own time ${r.worker_ms.toFixed(0)} ms`);
+  }
+}
+
 async function main() {
-  const onnx = join(resolve(manPath, '..'), basename(manPath, '.json') + '.onnx');
+  const man = JSON.parse(readFileSync(manPath, 'utf8')) as { onnx: string };
+  const onnx = join(resolve(manPath, '..'), man.onnx);
   const py = join(ROOT, '.venv', 'bin', 'python');
   if (!flag('no-python')) {
-    if (existsSync(py)) collect(py, ['-m', 'export.bench_ref', '--model', onnx, '--threads', '2', ...(configs ? ['--configs', configs] : [])], 'python reference (PyTorch, 2 threads)');
+    if (existsSync(py)) collect(py, ['-m', 'export.bench_ref', '--model', onnx, '--threads', '2', '--observation', observation, ...(configs ? ['--configs', configs] : [])], 'python reference (PyTorch, 2 threads)');
     else process.stderr.write('bench: no .venv (see README); skipping the PyTorch reference\n');
   }
   const tsx = join(ROOT, 'node_modules', '.bin', 'tsx');
-  for (const [rt, th] of [['web', '1'], ['web', '2'], ['node', '2']]) collect(tsx, [join('bench', 'node-run.ts'), rt, th, manPath, configs], `node ${rt} ${th} thread(s)`);
+  for (const [rt, th] of [['web', '1'], ['web', '2'], ['node', '2']]) collect(tsx, [join('bench', 'node-run.ts'), rt, th, manPath, configs, observation], `node ${rt} ${th} thread(s)`);
   if (!flag('no-browser')) await browser();
+  if (!flag('no-app') && !flag('no-browser')) {
+    process.stderr.write('bench: the built app in Chromium (vite build + preview) ...\n');
+    try {
+      inApp.push(...(await appRows(ROOT, { reps: Number(opt('app-reps') ?? 5) })));
+    } catch (e) {
+      process.stderr.write(`bench: the in-app run failed: ${e instanceof Error ? e.message : e}\n`);
+    }
+  }
   table();
+  appTable();
 }
 
 main().catch((e) => { console.error(`bench: ${e instanceof Error ? e.stack : e}`); process.exit(1); });

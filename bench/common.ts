@@ -1,5 +1,7 @@
 /** Shared by the Node and browser benchmarks: time one prediction, split into network and the rest. */
 import type { Manifest } from '../src/manifest';
+import { parseMotionJson } from '../src/motion-json';
+import { toModelSpace } from '../src/pose';
 import { modelContext, predict } from '../src/predict';
 import type { NoiseModel, SamplerKind } from '../src/sampler';
 import type { SamplingConfig } from '../src/sampling';
@@ -44,7 +46,23 @@ export function selectConfigs(only: string | null | undefined): BenchConfig[] {
   return CONFIGS.filter((c) => keys.includes(configKey(c)));
 }
 
-/** A synthetic observation: the rest pose from bone lengths, slightly moving (no data clip). */
+/** Which observation a run predicts from: the app's first example clip, or the synthetic one. */
+export type ObservationKind = 'example' | 'synthetic';
+
+/** The example clip the app opens with: public/examples/<id>/ex-1.json (a variant uses its base model's). */
+export const examplePath = (m: Manifest) => `examples/${m.variant_of ?? m.id}/ex-1.json`;
+
+/** The first H frames of an example clip (motion JSON text) in model space [H][C], as the app observes them. */
+export function exampleObservation(m: Manifest, text: string): Float64Array {
+  const clip = parseMotionJson(text, m.joints, examplePath(m));
+  return toModelSpace(clip.data, m.t_his, m.joints.length, 0);
+}
+
+/**
+ * A synthetic observation: every channel a slow sine (no data clip). Its joints are not at the skeleton's
+ * distances from the root (most lie beyond their x0-clip radius), so the x0 clip works on every joint at
+ * every step: the worst case for the time outside the network, not what a real clip costs.
+ */
 export function syntheticObservation(m: Manifest): Float64Array {
   const H = m.t_his, C = m.channels;
   const x = new Float64Array(H * C);
@@ -54,7 +72,7 @@ export function syntheticObservation(m: Manifest): Float64Array {
 
 /** One row: the median over `reps` timed predictions (after a warm-up), so that a single slow run on a
  *  shared machine does not make the row; the network's share is that of the median run. */
-export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, config: BenchConfig, reps = 5): Promise<BenchRow> {
+export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, config: BenchConfig, reps = 5, observation?: Float64Array): Promise<BenchRow> {
   const { samples: K, steps, sampler, grid = 'uniform' } = config;
   let net = 0;
   const timed: NoiseModel = {
@@ -66,7 +84,7 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
     },
   };
   const ctx = modelContext(m);
-  const observed = syntheticObservation(m);
+  const observed = observation ?? syntheticObservation(m);
   // warm-up (session kernels, allocations)
   // (the config itself, twice: with one 5-step warm-up the first row of a run came out up to 1.5x slow)
   for (let w = 0; w < 2; w++) await predict(timed, ctx, { ...config, windows: [{ observed }], mode: 'predict', seed: 1 });

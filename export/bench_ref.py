@@ -37,11 +37,20 @@ def synthetic_observation(H: int, C: int) -> np.ndarray:
     return 0.2 * np.sin(0.7 * c + 0.1 * f) + np.where(c % 3 == 2, -0.3, 0.0)
 
 
+def example_observation(man: dict, models_dir: Path, H: int) -> np.ndarray:
+    """The first H frames of the app's first example clip (public/examples/<id>/ex-1.json) in model
+    space: root-relative, root dropped [H, C] (what bench/common.ts exampleObservation gives)."""
+    ex = models_dir.parent / "examples" / (man.get("variant_of") or man["id"]) / "ex-1.json"
+    frames = np.asarray(json.loads(ex.read_text())["frames"], dtype=np.float64)[:H]    # [H, J, 3]
+    return (frames[:, 1:] - frames[:, :1]).reshape(H, -1)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", required=True)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--configs", default="")
+    ap.add_argument("--observation", default="example", choices=["example", "synthetic"])
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     man = json.loads(Path(args.model).with_suffix(".json").read_text())
@@ -51,7 +60,8 @@ def main(argv=None) -> int:
     N, L, C, H = cfg.n_frames, cfg.n_pre, cfg.channels, cfg.t_his
     dct = TorchDCT(N, L)
     ab = cosine_alpha_bar(preset.noise_steps)
-    obs = synthetic_observation(H, C)
+    obs = (example_observation(man, Path(args.model).parent, H) if args.observation == "example"
+           else synthetic_observation(H, C))
     # the manifest's x0 clipping, as the app samples
     radius = (torch.tensor(clip_radius(man["parents"], man["bone_lengths"], man["x0_clip"]), dtype=torch.float32)
               if man.get("x0_clip") else None)

@@ -3,6 +3,10 @@
     python -m export.onnx_export --preset h36m-web --ckpt runs/h36m-web/last.pt \
         --out public/models/h36m-web.onnx
 
+The fp32 file is a step on the way, not shipped (git ignores public/models/<id>.onnx):
+`python -m export.quantize` makes the fp16 file the app loads and the int8 variant from it, and
+replaces it by the fp16 weights upcast (export/fp32.py), which the base manifest then describes.
+
 ONNX contract (the app relies on it exactly): inputs x_t float32 [B, L, C],
 t int64 [B] (raw step 0..999), cond float32 [B, L, C], cond_mask float32 [B]
 (1 = conditioned); output eps float32 [B, L, C]; B dynamic.
@@ -66,11 +70,18 @@ def _drop_stack_traces(path: Path) -> None:
 
 
 def torch_from_onnx(path: Path, preset: Preset) -> TransLinear:
-    """The PyTorch net whose weights are the ONNX file's initializers."""
+    """The PyTorch net whose weights are the ONNX file's initializers: an fp32 export, or its fp16
+    variant (export.quantize: `<name>__fp16` initializers, upcast here to float32)."""
     import onnx
     from onnx import numpy_helper
     m = onnx.load(str(path))
-    inits = {i.name: numpy_helper.to_array(i) for i in m.graph.initializer}
+    inits = {}
+    for i in m.graph.initializer:
+        a = numpy_helper.to_array(i)
+        if i.name.endswith("__fp16"):
+            inits[i.name[:-len("__fp16")]] = a.astype(np.float32)
+        else:
+            inits[i.name] = a
     net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
     sd = net.state_dict()
     missing = [k for k in sd if k not in inits]

@@ -4,12 +4,23 @@
 
 - fp16: weights stored as float16 with a Cast to float32 after each (the graph
   computes in float32; onnxruntime folds the casts at load time). Half the size.
-- int8: onnxruntime's dynamic quantization (per-channel int8 weights,
-  activations quantized at run time; MatMulInteger), about a quarter the size.
+- int8: onnxruntime's static QDQ quantization, calibrated on TRAINING windows:
+  per-channel symmetric int8 weights and per-tensor uint8 activations for the
+  weight matrix products (MatMul / Gemm with a constant weight; attention's
+  activation x activation products stay float), with the activation ranges
+  taken from the network's inputs along the default sampler's own trajectories
+  (DDIM at the manifest's steps, grid and x0 clip) on windows drawn from the
+  training split. onnxruntime fuses each DequantizeLinear -> MatMul ->
+  QuantizeLinear group into an integer kernel at load. About a quarter the size.
+  `--int8 dynamic` keeps the older dynamic quantization (activations quantized
+  at run time; MatMulInteger) for comparison.
 
 Each variant is written beside the model as <id>.<dtype>.onnx with its own full
 manifest <id>.<dtype>.json (so the app, the CLI and export.evaluate take it like
-any model), and listed under "variants" in the base manifest.
+any model), and listed under "variants" in the base manifest. After the fp16
+file, the fp32 file is replaced by the fp16 weights upcast (export/fp32.py), so
+that what the base manifest describes can be regenerated from the fp16 file the
+repository ships (the fp32 file itself is not committed); int8 is made from it.
 """
 from __future__ import annotations
 
@@ -45,44 +56,147 @@ def to_fp16(src: Path, dst: Path, min_size: int = 1024) -> None:
     onnx.save(m, str(dst))
 
 
-def to_int8(src: Path, dst: Path) -> None:
+def _basic_optimized(src: Path, tmp: Path) -> Path:
+    """The model after onnxruntime's basic (portable) optimizations: the exporter's weight
+    transposes folded, so MatMul weights are plain initializers to quantize."""
+    import onnxruntime as ort
+    opt = tmp / "opt.onnx"
+    so = ort.SessionOptions()
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_BASIC
+    so.optimized_model_filepath = str(opt)
+    ort.InferenceSession(str(src), so, providers=["CPUExecutionProvider"])
+    m = onnx.load(str(opt))
+    del m.graph.value_info[:]
+    onnx.save(m, str(opt))
+    return opt
+
+
+def to_int8_dynamic(src: Path, dst: Path) -> None:
     import tempfile
 
-    import onnxruntime as ort
     from onnxruntime.quantization import QuantType, quantize_dynamic
     with tempfile.TemporaryDirectory() as tmp:
-        # let onnxruntime fold the exporter's weight transposes first (basic level keeps
-        # the graph portable), so MatMul weights are plain initializers to quantize
-        opt = Path(tmp) / "opt.onnx"
-        so = ort.SessionOptions()
-        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_BASIC
-        so.optimized_model_filepath = str(opt)
-        ort.InferenceSession(str(src), so, providers=["CPUExecutionProvider"])
-        m = onnx.load(str(opt))
-        del m.graph.value_info[:]
-        onnx.save(m, str(opt))
+        opt = _basic_optimized(src, Path(tmp))
         quantize_dynamic(str(opt), str(dst), weight_type=QuantType.QInt8, per_channel=True)
+
+
+def calibration_feeds(src: Path, man: dict, data=None, windows: int = 64, samples: int = 5, seed: int = 1234,
+                      batch_windows: int = 64) -> list[dict]:
+    """The network's inputs along the default sampler's trajectories on `windows` windows drawn
+    (seeded) from the TRAINING split, `samples` samples each: one feed dict per network call.
+    The test split is never read (load_protocol splits by subject; only `train` is used)."""
+    import torch
+
+    from .config import DATASETS, get_preset
+    from .data import TrainSampler, load_protocol
+    from .diffusion import clip_radius
+    from .ort_net import OrtNet
+    from .predict import iter_predict_windows
+    cfg = DATASETS[man["dataset"]]
+    preset = get_preset(man.get("training", {}).get("preset") or f"{man['dataset']}-web")
+    train, _ = load_protocol(cfg, data)
+    obs = TrainSampler(train, cfg.n_frames, seed).batch(windows, augment=False)[:, :cfg.t_his]
+    net = OrtNet(src, 2)
+    feeds: list[dict] = []
+
+    def recording(x, t, cond, cond_mask):
+        f32 = lambda a: np.ascontiguousarray(a.numpy(), dtype=np.float32)    # noqa: E731
+        feeds.append({"x_t": f32(x), "t": t.numpy().astype(np.int64), "cond": f32(cond), "cond_mask": f32(cond_mask)})
+        return net(x, t, cond, cond_mask)
+
+    clip = man.get("x0_clip")
+    radius = clip_radius(man["parents"], man["bone_lengths"], float(clip)) if clip else None
+    with torch.no_grad():
+        for _ in iter_predict_windows(recording, preset, obs, samples, man["default_steps"], seed=seed,
+                                      sampler=man.get("default_sampler", "ddim"), batch_windows=batch_windows,
+                                      mod_test=man.get("mod_test", preset.mod_test),
+                                      grid=man.get("default_grid", "uniform"), clip_radius=radius):
+            pass
+    return feeds
+
+
+def to_int8_static(src: Path, dst: Path, man: dict, data=None, method: str = "minmax", windows: int = 64,
+                   exclude: tuple[str, ...] = (), feeds: list[dict] | None = None) -> None:
+    """Static QDQ int8 (see the module doc). `exclude`: node names kept in float; `feeds`: the
+    calibration inputs (default: `calibration_feeds` on `windows` training windows)."""
+    import tempfile
+
+    from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType,
+                                          quantize_static)
+    if feeds is None:
+        feeds = calibration_feeds(src, man, data, windows)
+
+    class Reader(CalibrationDataReader):
+        def __init__(self):
+            self.it = iter(feeds)
+
+        def get_next(self):
+            return next(self.it, None)
+
+    methods = {"minmax": CalibrationMethod.MinMax, "percentile": CalibrationMethod.Percentile,
+               "entropy": CalibrationMethod.Entropy}
+    with tempfile.TemporaryDirectory() as tmp:
+        opt = _basic_optimized(src, Path(tmp))
+        quantize_static(str(opt), str(dst), Reader(), quant_format=QuantFormat.QDQ,
+                        op_types_to_quantize=["MatMul", "Gemm"], per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        calibrate_method=methods[method], nodes_to_exclude=list(exclude),
+                        extra_options={"MatMulConstBOnly": True, "WeightSymmetric": True,
+                                       "CalibPercentile": 99.999})
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--model", required=True)
+    ap.add_argument("--model", required=True, help="public/models/<id>.onnx (fp32; regenerated from <id>.fp16.onnx when absent)")
     ap.add_argument("--dtypes", default="fp16,int8")
+    ap.add_argument("--int8", default="static", choices=["static", "dynamic"], help="int8 method (default: static QDQ, calibrated)")
+    ap.add_argument("--data", help="data folder for the calibration windows (default: $HUMANMAC_DATA or ../shared/data)")
+    ap.add_argument("--calib-windows", type=int, default=64, help="training windows for the calibration (default 64)")
+    ap.add_argument("--calib-method", default="percentile", choices=["minmax", "percentile", "entropy"])
+    ap.add_argument("--float-nodes", default="", help="comma-separated node names kept in float (static int8)")
     args = ap.parse_args(argv)
+    from .fp32 import ensure_fp32, regenerate
     src = Path(args.model)
     man_path = src.with_suffix(".json")
     man = json.loads(man_path.read_text())
-    variants = [v for v in man.get("variants", []) if v["dtype"] not in args.dtypes.split(",")]
-    for dt in args.dtypes.split(","):
+    dtypes = args.dtypes.split(",")
+    if not src.exists():
+        ensure_fp32(src)
+    variants = [v for v in man.get("variants", []) if v["dtype"] not in dtypes]
+    for dt in sorted(dtypes, key=lambda d: d != "fp16"):       # fp16 first: the fp32 file is then its upcast
         dst = src.with_name(f"{src.stem}.{dt}.onnx")
-        {"fp16": to_fp16, "int8": to_int8}[dt](src, dst)
+        if dt == "fp16":
+            to_fp16(src, dst)
+            # the fp32 file becomes the fp16 weights upcast, which anyone can regenerate from the shipped
+            # fp16 file (python -m export.fp32); the base manifest describes that file
+            got = regenerate(dst, src)
+            if got["sha256"] != man.get("sha256"):
+                man.update(sha256=got["sha256"], bytes=got["bytes"])
+                man["metrics"] = [r for r in man.get("metrics", []) if r.get("onnx_sha256") == got["sha256"]]
+            man["fp32"] = {"from": dst.name, "command": f"python -m export.fp32 --model {dst.as_posix()}",
+                           "note": "not committed: the fp16 file's weights upcast to float32"}
+        elif dt == "int8" and args.int8 == "dynamic":
+            to_int8_dynamic(src, dst)
+        elif dt == "int8":
+            exclude = tuple(n for n in args.float_nodes.split(",") if n)
+            to_int8_static(src, dst, man, args.data, method=args.calib_method, windows=args.calib_windows,
+                           exclude=exclude)
+        else:
+            raise SystemExit(f"error: unknown dtype {dt!r}; valid: fp16, int8")
         b = dst.read_bytes()
         v = {"id": f"{man['id']}.{dt}", "dtype": dt, "onnx": dst.name,
              "sha256": hashlib.sha256(b).hexdigest(), "bytes": len(b)}
         variants.append(v)
-        vm = {k: val for k, val in man.items() if k not in ("variants", "metrics")}
+        vm = {k: val for k, val in man.items() if k not in ("variants", "metrics", "fp32")}
         vm.update(id=v["id"], onnx=v["onnx"], sha256=v["sha256"], bytes=v["bytes"], dtype=dt, variant_of=man["id"],
                   metrics=[])
+        if dt == "int8":
+            vm["quantization"] = ({"method": "dynamic", "weights": "int8 per channel", "activations": "uint8, at run time"}
+                                  if args.int8 == "dynamic" else
+                                  {"method": "static QDQ", "weights": "int8 per channel, symmetric",
+                                   "activations": f"uint8 per tensor, calibrated ({args.calib_method})",
+                                   "calibration": f"{args.calib_windows} training windows x 5 samples along the default sampler",
+                                   "float_nodes": list(exclude)})
         vpath = dst.with_suffix(".json")
         prev = json.loads(vpath.read_text()) if vpath.exists() else {}
         if prev.get("sha256") == v["sha256"]:    # rows measured on this very file (else: another model's)

@@ -86,6 +86,10 @@ def render(models: Path = MODELS) -> str:
             what = f"{m['id']}" + (f" ({m.get('dtype')} file of {m['variant_of']})" if m.get("variant_of") else
                                    f" ({m['params'] / 1e6:.1f}M parameters)")
             lines += [f"### {what}", ""]
+            if m.get("fp32"):
+                lines += [f"fp32: the weights of {m['fp32']['from']} upcast (`{m['fp32']['command']}`; not committed).",
+                          "Rows marked \"earlier export\" were measured on the fp32 export before the fp16 rounding",
+                          f"(sha256 {m['fp32'].get('exported_sha256', '?')[:12]}...).", ""]
             if not rows:
                 lines += ["No metric rows in its manifest.", ""]
                 continue
@@ -96,7 +100,8 @@ def render(models: Path = MODELS) -> str:
                 sampler = r["sampler"].upper() + (" (default)" if _is_default(m, r) else "")
                 clip = "off" if r.get("x0_clip") is None else f"{r['x0_clip']:g}"
                 vals = " | ".join(f"{r[k]:.4f}" if k != "APD" else f"{r[k]:.3f}" for k in METRICS)
-                lines.append(f"| {_pipeline(r)} | {sampler} | {r.get('grid', 'uniform')} | {r['steps']} | {clip} | {_windows(r)} | "
+                earlier = " (earlier export)" if r.get("onnx_sha256", m["sha256"]) != m["sha256"] else ""
+                lines.append(f"| {_pipeline(r)}{earlier} | {sampler} | {r.get('grid', 'uniform')} | {r['steps']} | {clip} | {_windows(r)} | "
                              f"{r['samples']} | {vals} | {r['seconds']:.0f} | `{r['command']}` |")
             lines.append("")
     return "\n".join(lines).rstrip() + "\n"

@@ -98,7 +98,8 @@ def init_continued(ck: Path, parent: Path, preset: Preset, params: int) -> None:
 
 def init_from_shipped(ck: Path, manifest_path: Path, preset: Preset, params: int, seed: int) -> None:
     """Start a continued run in a fresh `ck` from what the repository holds: a shipped model's
-    manifest (public/models/<id>.json) and its fp32 ONNX file. The ONNX initializers are the EMA
+    manifest (public/models/<id>.json) and its ONNX file (the fp32 file when present, else the fp16
+    file the repository ships: the same weights, rounded to fp16). The ONNX initializers are the EMA
     weights; they become both the trained weights and the EMA, with a fresh Adam state (its
     moments were not shipped: the preset's warm-up covers that). The iteration and the wall clock
     are the manifest's, and its loss and learning curves become the start of this run's log, so
@@ -111,6 +112,9 @@ def init_from_shipped(ck: Path, manifest_path: Path, preset: Preset, params: int
         raise ValueError(f"{manifest_path} is {tr.get('preset')} at iteration {tr.get('iterations')}; "
                          f"{preset.name} needs {tc.init_from} at iteration {tc.restart}")
     onnx_path = manifest_path.parent / man["onnx"]
+    if not onnx_path.is_file():               # the fp32 file is not committed: its fp16 file holds the same weights
+        from .fp32 import fp16_path
+        onnx_path = fp16_path(onnx_path)
     net = torch_from_onnx(onnx_path, preset)
     ck.mkdir(parents=True, exist_ok=True)
     wall_h = float(tr.get("wall_clock_hours", 0.0))

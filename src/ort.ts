@@ -39,12 +39,28 @@ export interface Environment {
   hasAdapter?: boolean;
   crossOriginIsolated: boolean;
   hardwareConcurrency: number;
+  /** An explicit WASM thread count (the page's ?threads=N), instead of `wasmThreads(hardwareConcurrency)`. */
+  threads?: number;
+}
+
+/**
+ * WASM threads for a machine with `cores` logical cores, from measurements (docs/performance.md,
+ * "Threads"): onnxruntime-web fixes its thread pool when it first starts in a worker, so the count
+ * cannot be probed and changed at load; it comes from this table. On 2 cores, 2 threads give the
+ * default prediction in the built app in about 0.6x the time of 1 (the page's drawing pauses while
+ * the worker samples, so it does not need a core of its own); beyond 2 cores (not measured here) the
+ * count is onnxruntime-web's own default, half the cores, at most 4.
+ */
+export function wasmThreads(cores: number): number {
+  const n = Number.isFinite(cores) && cores >= 1 ? Math.floor(cores) : 1;
+  if (n <= 2) return n;
+  return Math.min(4, Math.ceil(n / 2));
 }
 
 /** Pure: which providers and how many WASM threads. */
 export function chooseBackend(env: Environment): BackendChoice {
-  // leave a core to the page (on 2 cores, 1 WASM thread was also faster per step than 2)
-  const threads = env.crossOriginIsolated ? Math.min(4, Math.max(1, (env.hardwareConcurrency || 1) - 1)) : 1;
+  const asked = env.threads !== undefined && Number.isInteger(env.threads) && env.threads >= 1 ? Math.min(16, env.threads) : null;
+  const threads = env.crossOriginIsolated ? asked ?? wasmThreads(env.hardwareConcurrency || 1) : 1;
   const wasmWhy = env.crossOriginIsolated
     ? `WebAssembly, ${threads} thread${threads > 1 ? 's' : ''}`
     : 'WebAssembly, 1 thread (the page is not cross-origin isolated, so no shared memory)';
@@ -127,8 +143,8 @@ export function configureWebRuntime(ort: OrtRuntime, wasmPaths: string): void {
 
 type GpuNavigator = { gpu?: { requestAdapter(): Promise<unknown> }; hardwareConcurrency: number };
 
-/** Feature detection for `chooseBackend`: WebGPU, its adapter (asked only when WebGPU is wanted), isolation, cores. */
-export async function probeEnvironment(nav: GpuNavigator, wantWebGPU: boolean, crossOriginIsolated: boolean, cores?: number): Promise<Environment> {
+/** Feature detection for `chooseBackend`: WebGPU, its adapter (asked only when WebGPU is wanted), isolation, cores; `threads`: an explicit count. */
+export async function probeEnvironment(nav: GpuNavigator, wantWebGPU: boolean, crossOriginIsolated: boolean, cores?: number, threads?: number): Promise<Environment> {
   const gpu = nav.gpu;
   let hasAdapter: boolean | undefined;
   if (wantWebGPU && gpu) {
@@ -138,7 +154,7 @@ export async function probeEnvironment(nav: GpuNavigator, wantWebGPU: boolean, c
       hasAdapter = false;
     }
   }
-  return { wantWebGPU, hasWebGPU: !!gpu, hasAdapter, crossOriginIsolated, hardwareConcurrency: cores ?? nav.hardwareConcurrency };
+  return { wantWebGPU, hasWebGPU: !!gpu, hasAdapter, crossOriginIsolated, hardwareConcurrency: cores ?? nav.hardwareConcurrency, ...(threads !== undefined ? { threads } : {}) };
 }
 
 function messageOf(e: unknown): string {
@@ -160,11 +176,4 @@ export async function openNoiseModel(ort: OrtRuntime, bytes: Uint8Array, manifes
     const fallback = { ...wasm, reason: `WebGPU failed to start (${messageOf(e).slice(0, 160)}); using ${wasm.reason}` };
     return createNoiseModel(ort, bytes, manifest, fallback, { skipVerify: true });
   }
-}
-
-/** One network call on zeros at the top timestep (B rows), so the first real step does not pay for shader/kernel set-up. */
-export async function warmUp(model: NoiseModel, manifest: Manifest, batch: number): Promise<void> {
-  const B = Math.max(1, batch);
-  const LC = manifest.n_pre * manifest.channels;
-  await model.eps(new Float32Array(B * LC), new Int32Array(B).fill(manifest.noise_steps - 1), new Float32Array(B * LC), new Float32Array(B).fill(1), B);
 }

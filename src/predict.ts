@@ -92,3 +92,20 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
   });
   return { motion: res.motion, spectra: res.y, condUsed, problems };
 }
+
+/**
+ * Warm-up for a freshly loaded model: `rounds` whole predictions of `batch` samples at the manifest's
+ * default steps, sampler and grid (x0 clip as the manifest says), from the rest observation (all zeros),
+ * so the first prediction a user asks for does not pay for onnxruntime's first runs at that batch (its
+ * allocations) or for the sampler's first, unoptimised passes through JavaScript.
+ */
+export async function warmUpPrediction(model: NoiseModel, ctx: ModelContext, batch: number, rounds = 1): Promise<void> {
+  const m = ctx.manifest;
+  const samples = Math.max(1, Math.min(50, Math.round(batch) || 1));
+  for (let r = 0; r < rounds; r++) {
+    await predict(model, ctx, {
+      windows: [{ observed: new Float64Array(ctx.H * ctx.C) }], mode: 'predict', samples, seed: r,
+      steps: m.default_steps, sampler: m.default_sampler, grid: m.default_grid ?? 'uniform',
+    });
+  }
+}

@@ -21,9 +21,18 @@ export function clipRadius(parents: ArrayLike<number>, boneLengths: ArrayLike<nu
   return chain.slice(1).map((c) => margin * c);
 }
 
+/** Coefficients summed between two checks of a frame's partial bound (clipX0). */
+const SEGMENT = 4;
+
 /**
  * Clip the spectra x0 [B][L][C] in place (C = 3 x radius.length): returns how many
  * (row, frame, joint) points were pulled in. A spectrum with nothing to clip is left untouched.
+ *
+ * Cost: a joint is transformed only when a cheap bound says it may need clipping, and within it a
+ * frame's position is summed a few coefficients at a time until the partial sum plus a bound on the
+ * remaining coefficients shows it inside its radius (smooth motion: after the first few). A joint
+ * that needs clipping is corrected by the forward transform of its clipped frames' displacements
+ * alone: x0 + D[:L] (clip(p) - p) = D[:L] clip(p), since D[:L] D[:L]^T = I.
  */
 export function clipX0(dct: Dct, x0: Float64Array, C: number, B: number, radius: ArrayLike<number>): number {
   const { N, L, inv, fwd } = dct;
@@ -38,45 +47,61 @@ export function clipX0(dct: Dct, x0: Float64Array, C: number, B: number, radius:
     for (let k = 1; k < L; k++) maxInv = Math.max(maxInv, Math.abs(inv[i * L + k]));
   }
   let clipped = 0;
-  const px = new Float64Array(N), py = new Float64Array(N), pz = new Float64Array(N);
+  // suffix[k] = sum_{m>=k} |y_mj| of the joint at hand; the clipped frames' indices and displacements
+  const suffix = new Float64Array(L + 1);
+  const hitAt = new Int32Array(N);
+  const dx = new Float64Array(N), dy = new Float64Array(N), dz = new Float64Array(N);
   for (let b = 0; b < B; b++) {
     const so = b * L * C;
     for (let j = 0; j < J; j++) {
       const cj = so + 3 * j;
-      let rest = 0;
-      for (let k = 1; k < L; k++) {
+      suffix[L] = 0;
+      for (let k = L - 1; k >= 1; k--) {
         const o = cj + k * C;
-        rest += Math.sqrt(x0[o] * x0[o] + x0[o + 1] * x0[o + 1] + x0[o + 2] * x0[o + 2]);
+        suffix[k] = suffix[k + 1] + Math.sqrt(x0[o] * x0[o] + x0[o + 1] * x0[o + 1] + x0[o + 2] * x0[o + 2]);
       }
       const r = radius[j];
-      if (maxInv0 * Math.sqrt(x0[cj] * x0[cj] + x0[cj + 1] * x0[cj + 1] + x0[cj + 2] * x0[cj + 2]) + maxInv * rest <= r) continue;
-      let hit = false;
+      if (maxInv0 * Math.sqrt(x0[cj] * x0[cj] + x0[cj + 1] * x0[cj + 1] + x0[cj + 2] * x0[cj + 2]) + maxInv * suffix[1] <= r) continue;
+      const r2 = r * r;
+      let hits = 0;
       for (let i = 0; i < N; i++) {
         let ax = 0, ay = 0, az = 0;
-        for (let k = 0; k < L; k++) {
-          const w = inv[i * L + k], o = cj + k * C;
-          ax += w * x0[o];
-          ay += w * x0[o + 1];
-          az += w * x0[o + 2];
+        const row = i * L;
+        let k = 0;
+        let inside = false;
+        while (k < L) {
+          const end = Math.min(L, k + SEGMENT);
+          for (; k < end; k++) {
+            const w = inv[row + k], o = cj + k * C;
+            ax += w * x0[o];
+            ay += w * x0[o + 1];
+            az += w * x0[o + 2];
+          }
+          if (k < L && Math.sqrt(ax * ax + ay * ay + az * az) + maxInv * suffix[k] <= r) {
+            inside = true;
+            break;
+          }
         }
+        if (inside) continue;
         const d2 = ax * ax + ay * ay + az * az;
-        if (d2 > r * r) {
-          const sc = r / Math.sqrt(d2);
-          ax *= sc; ay *= sc; az *= sc;
-          clipped++;
-          hit = true;
+        if (d2 > r2) {
+          const shrink = r / Math.sqrt(d2) - 1;
+          hitAt[hits] = i;
+          dx[hits] = shrink * ax; dy[hits] = shrink * ay; dz[hits] = shrink * az;
+          hits++;
         }
-        px[i] = ax; py[i] = ay; pz[i] = az;
       }
-      if (!hit) continue;
+      if (!hits) continue;
+      clipped += hits;
       for (let k = 0; k < L; k++) {
         let sx = 0, sy = 0, sz = 0;
-        for (let i = 0; i < N; i++) {
-          const w = fwd[k * N + i];
-          sx += w * px[i]; sy += w * py[i]; sz += w * pz[i];
+        const fr = k * N;
+        for (let h = 0; h < hits; h++) {
+          const w = fwd[fr + hitAt[h]];
+          sx += w * dx[h]; sy += w * dy[h]; sz += w * dz[h];
         }
         const o = cj + k * C;
-        x0[o] = sx; x0[o + 1] = sy; x0[o + 2] = sz;
+        x0[o] += sx; x0[o + 1] += sy; x0[o + 2] += sz;
       }
     }
   }

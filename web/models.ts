@@ -27,11 +27,10 @@ export async function readModelIndex(baseUrl: string): Promise<ModelEntry[]> {
   return out.length ? out : fallback;
 }
 
-/** Cores for onnxruntime: ?threads=N, else all but one (the page keeps a core for drawing and input). */
-function coresForWorker(params: URLSearchParams): number {
+/** An explicit WASM thread count from ?threads=N; absent, the worker picks it from the cores (src/ort.ts wasmThreads). */
+function threadsParam(params: URLSearchParams): number | undefined {
   const n = Number(params.get('threads'));
-  if (Number.isInteger(n) && n > 0) return n;
-  return Math.max(1, (navigator.hardwareConcurrency || 2) - 1);
+  return Number.isInteger(n) && n > 0 ? n : undefined;
 }
 
 async function fetchManifest(entry: ModelEntry) {
@@ -73,7 +72,8 @@ export async function loadModel(app: App, id: string, opts: { keepSource?: boole
         ortBase: new URL('ort/', app.baseUrl).href,
         wantWebGPU: store.get().wantWebGPU,
         warmupBatch: store.get().settings.samples,
-        cores: coresForWorker(app.params),
+        cores: navigator.hardwareConcurrency || 1,
+        threads: threadsParam(app.params),
       },
       (l) => store.set({ loading: { phase: l.phase, loaded: l.loaded, total: l.total, label: entry.label } }),
     );

@@ -17,8 +17,10 @@ export interface LoadMessage {
   wantWebGPU: boolean;
   /** Rows of the warm-up call (the default sample count). */
   warmupBatch: number;
-  /** Cores onnxruntime may use (default: navigator.hardwareConcurrency). */
+  /** Logical cores of the machine (default: the worker's navigator.hardwareConcurrency); src/ort.ts `wasmThreads` picks the thread count from it. */
   cores?: number;
+  /** An explicit WASM thread count (?threads=N), instead of the measured table. */
+  threads?: number;
 }
 
 export interface PredictWindow {

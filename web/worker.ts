@@ -5,9 +5,9 @@
  * a cancel aborts the running one between steps.
  */
 import * as ort from 'onnxruntime-web/webgpu';
-import { ModelError, type OrtNoiseModel, type OrtRuntime, configureWebRuntime, openNoiseModel, probeEnvironment, verifyModelBytes, warmUp } from '../src/ort';
+import { ModelError, type OrtNoiseModel, type OrtRuntime, configureWebRuntime, openNoiseModel, probeEnvironment, verifyModelBytes } from '../src/ort';
 import type { Manifest } from '../src/manifest';
-import { type ModelContext, modelContext, predict } from '../src/predict';
+import { type ModelContext, modelContext, predict, warmUpPrediction } from '../src/predict';
 import { samplingConfig } from '../src/sampling';
 import { traceBuffers, traceRecorder } from '../src/trace';
 import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protocol';
@@ -142,7 +142,7 @@ async function load(msg: LoadMessage): Promise<void> {
   post({ status: 'loading', phase: 'download', loaded: 0, total: manifest.bytes });
   const { bytes, fromCache } = await fetchModel(msg.modelUrl, manifest, token);
   if (token !== loadToken) return;
-  const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores);
+  const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
   post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
   const m = await openNoiseModel(runtime, bytes, manifest, env);
   const choice = m.backend;
@@ -152,7 +152,10 @@ async function load(msg: LoadMessage): Promise<void> {
   }
   post({ status: 'loading', phase: 'warmup', loaded: bytes.byteLength, total: bytes.byteLength });
   const w0 = performance.now();
-  await warmUp(m, manifest, msg.warmupBatch);
+  // a whole prediction at the default batch and steps: the first one a user asks for then runs as fast as
+  // the later ones (one network call at that batch left the first prediction about 2x slower)
+  const newCtx = modelContext(manifest);
+  await warmUpPrediction(m, newCtx, msg.warmupBatch);
   const warmupMs = performance.now() - w0;
   if (token !== loadToken) {
     await m.release();
@@ -161,7 +164,7 @@ async function load(msg: LoadMessage): Promise<void> {
   // swap only now: a failed load leaves the previous model working
   const old = model;
   model = m;
-  ctx = modelContext(manifest);
+  ctx = newCtx;
   if (old) await old.release().catch(() => undefined);
   post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, warmupMs, loadMs: performance.now() - t0 });
 }

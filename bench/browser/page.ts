@@ -1,7 +1,7 @@
 /** Browser half of `npm run bench`: onnxruntime-web WASM in headless Chromium. Results land in window.__bench. */
 import { parseManifest } from '../../src/manifest';
 import { createNoiseModel } from '../../src/ort';
-import { selectConfigs, timePrediction, type BenchRow } from '../common';
+import { examplePath, exampleObservation, selectConfigs, syntheticObservation, timePrediction, type BenchRow } from '../common';
 
 declare global { interface Window { __bench?: { rows: BenchRow[]; error?: string; done: boolean; isolated: boolean } } }
 
@@ -17,10 +17,12 @@ async function main() {
   ort.env.wasm.wasmPaths = '/ort/';
   const man = parseManifest(await (await fetch(`/models/${id}.json`)).json());
   const bytes = new Uint8Array(await (await fetch(`/models/${man.onnx}`)).arrayBuffer());
+  const ex = q.get('observation') === 'synthetic' ? null : await fetch(`/${examplePath(man)}`);
+  const observation = ex?.ok ? exampleObservation(man, await ex.text()) : syntheticObservation(man);
   for (const threads of threadsList) {
     const model = await createNoiseModel(ort, bytes, man, { backend: 'wasm', executionProviders: ['wasm'], threads, reason: 'bench' });
     for (const c of selectConfigs(only)) {
-      state.rows.push(await timePrediction(`chromium-wasm-${threads}t`, model, man, c));
+      state.rows.push(await timePrediction(`chromium-wasm-${threads}t`, model, man, c, 5, observation));
       (document.getElementById('out') as HTMLElement).textContent = JSON.stringify(state.rows, null, 1);
     }
     await model.release();

@@ -98,7 +98,7 @@ export function defaultManifestPath(root: string): string {
     const d = list.models?.find((m) => m.default) ?? list.models?.[0];
     if (d) return join(root, 'public', 'models', basename(d.manifest));
   }
-  return join(root, 'public', 'models', 'h36m-web.json');
+  return join(root, 'public', 'models', 'h36m-web.fp16.json');
 }
 
 function loadClip(path: string, manifest: Manifest, what: string): PositionsClip {

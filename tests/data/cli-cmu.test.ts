@@ -16,7 +16,7 @@ const dir = join(root, 'cmu-bvh');
 const files = existsSync(dir) ? readdirSync(dir).filter((f) => f.endsWith('.bvh')).sort() : [];
 if (!files.length) console.warn(`cli-cmu: no BVH files in ${dir}; set HUMANMAC_DATA to the data folder to run these tests`);
 const out = mkdtempSync(join(tmpdir(), 'hm-cli-cmu-'));
-const manPath = fileURLToPath(new URL('../../public/models/h36m-web.json', import.meta.url));
+const manPath = fileURLToPath(new URL('../../public/models/h36m-web.fp16.json', import.meta.url));
 
 describe.skipIf(!files.length)('CLI on CMU BVH files', () => {
   const man = parseManifest(JSON.parse(readFileSync(manPath, 'utf8')));

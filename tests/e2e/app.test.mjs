@@ -275,12 +275,12 @@ test('a model that fails to load (sha mismatch, bad manifest) shows why and keep
   await page.route('**/models/index.json', (route) => route.fulfill({
     contentType: 'application/json',
     body: JSON.stringify({ models: [
-      { id: 'h36m-web', manifest: 'h36m-web.json', label: 'Human3.6M', default: true },
+      { id: 'h36m-web.fp16', manifest: 'h36m-web.fp16.json', label: 'Human3.6M', default: true },
       { id: 'bad-sha', manifest: 'bad-sha.json', label: 'Broken (sha256)' },
       { id: 'bad-manifest', manifest: 'bad-manifest.json', label: 'Broken (manifest)' },
     ] }),
   }));
-  const good = await (await fetch(new URL('models/h36m-web.json', page.url()))).json();
+  const good = await (await fetch(new URL('models/h36m-web.fp16.json', page.url()))).json();
   await page.route('**/models/bad-sha.json', (route) => route.fulfill({ contentType: 'application/json', body: JSON.stringify({ ...good, id: 'bad-sha', sha256: '0'.repeat(64) }) }));
   await page.route('**/models/bad-manifest.json', (route) => route.fulfill({ contentType: 'application/json', body: JSON.stringify({ ...good, id: 'bad-manifest', channels: 47 }) }));
   await page.reload();
@@ -297,7 +297,7 @@ test('a model that fails to load (sha mismatch, bad manifest) shows why and keep
     console.log(`  ${id}: "${msg}" (status ${status})`);
     assert.match(msg, re);
     assert.equal(status, 'done', 'the previous model keeps working');
-    assert.equal(await page.locator(byTest('model')).inputValue(), 'h36m-web');
+    assert.equal(await page.locator(byTest('model')).inputValue(), 'h36m-web.fp16');
     assert.equal(await fingerprint(), kept, 'scene unchanged');
   }
   // and it still predicts

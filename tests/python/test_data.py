@@ -348,7 +348,7 @@ def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
     from export.config import get_preset
     from export.evaluate import OrtNet, evaluate
     from export.predict import predict_windows
-    model = ROOT / "public" / "models" / "humaneva-web.onnx"
+    model = ROOT / "public" / "models" / "humaneva-web.fp16.onnx"
     args = types.SimpleNamespace(model=str(model), dataset="humaneva", samples=4, steps=5, sampler="ddim",
                                  grid="uniform", every=20, baseline=None, seed=3, threads=1, batch_windows=3,
                                  data=None, x0_clip=0)
@@ -377,13 +377,16 @@ def test_evaluate_reproduces_the_manifests_rows(model_id, capsys):
     import shlex
 
     from export.evaluate import main as evaluate_main
+    from export.fp32 import ensure_fp32
     man = json.loads((ROOT / "public" / "models" / f"{model_id}.json").read_text())
-    rows = [r for r in man["metrics"] if r["windows"] <= 60]
+    # rows measured on this very file (rows that name another sha256 were measured on an earlier export)
+    rows = [r for r in man["metrics"] if r["windows"] <= 60 and r.get("onnx_sha256", man["sha256"]) == man["sha256"]]
     assert rows, f"{model_id}.json has no row on a small subset to check"
+    model = ensure_fp32(ROOT / "public" / "models" / f"{model_id}.onnx")   # regenerated from the fp16 file if absent
     for r in rows:
         argv = shlex.split(r["command"])[3:]                 # after "python -m export.evaluate"
         assert argv[argv.index("--model") + 1] == f"public/models/{model_id}.onnx"
-        argv[argv.index("--model") + 1] = str(ROOT / "public" / "models" / f"{model_id}.onnx")
+        argv[argv.index("--model") + 1] = str(model)
         capsys.readouterr()
         assert evaluate_main(argv) == 0
         got = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

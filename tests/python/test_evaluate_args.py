@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.mark.data
 def test_evaluate_leaves_its_arguments_alone(humaneva_protocol):
     from export.evaluate import evaluate
-    args = types.SimpleNamespace(model=str(ROOT / "public" / "models" / "humaneva-web.onnx"), dataset="humaneva",
+    args = types.SimpleNamespace(model=str(ROOT / "public" / "models" / "humaneva-web.fp16.onnx"), dataset="humaneva",
                                  samples=2, steps=5, sampler=None, grid=None, every=40, baseline=None, seed=1,
                                  threads=1, batch_windows=8, data=None, x0_clip=None)
     before = copy.deepcopy(vars(args))

@@ -255,15 +255,21 @@ MANIFESTS = sorted(p for p in MODELS.glob("*.json") if p.name != "index.json")
     MANIFESTS or [pytest.param(None, marks=pytest.mark.skip(
         reason="no shipped model yet: public/models/*.json (other than index.json) does not exist"))],
     ids=[p.stem for p in MANIFESTS] or ["none"])
-def test_shipped_model_matches_manifest(manifest):
+def test_shipped_model_matches_manifest(manifest, tmp_path):
     """Every shipped model: the file is the one its manifest names (sha256, bytes), it
-    keeps the ONNX contract, and onnxruntime agrees with PyTorch on its weights."""
+    keeps the ONNX contract, and onnxruntime agrees with PyTorch on its weights. A base
+    manifest's fp32 file is not committed: it is regenerated from the fp16 file
+    (export/fp32.py) and must come out as the very file the manifest names."""
     import types
 
     from export.config import DATASETS, ModelConfig
+    from export.fp32 import regenerate
     from export.onnx_export import torch_from_onnx
     man = json.loads(manifest.read_text())
     onnx_path = manifest.parent / man["onnx"]
+    if man.get("fp32"):
+        onnx_path = tmp_path / man["onnx"]
+        regenerate(manifest.parent / man["fp32"]["from"], onnx_path)
     assert onnx_path.is_file(), f"{manifest.name} names {man['onnx']}, which is missing"
     assert man["sha256"] == _sha256(onnx_path)
     assert man["bytes"] == onnx_path.stat().st_size
@@ -277,6 +283,8 @@ def test_shipped_model_matches_manifest(manifest):
     _check_contract(sess, L, C)
     # a variant (fp16 / int8, export/quantize.py) is compared with the fp32 net it was made from
     base = manifest.parent / (man["variant_of"] + ".onnx") if man.get("variant_of") else onnx_path
+    if not base.is_file():
+        base = manifest.parent / (man["variant_of"] + ".fp16.onnx")   # the same weights (torch_from_onnx upcasts)
     net = torch_from_onnx(base, types.SimpleNamespace(model=ModelConfig(**man["model"]), dataset=cfg))
     assert count_parameters(net) == man["params"]
     f = _feeds(3, L, C, seed=0)

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.data
 
 
 def _args(pipeline: str, **kw) -> argparse.Namespace:
-    a = dict(model=str(ROOT / "public/models/h36m-web.onnx"), dataset="h36m", samples=50, steps=0, sampler=None,
+    a = dict(model=str(ROOT / "public/models/h36m-web.fp16.onnx"), dataset="h36m", samples=50, steps=0, sampler=None,
              grid=None, x0_clip=None, every=10, first=0, baseline=None, seed=0, threads=2, batch_windows=64,
              data=None, pipeline=pipeline, common_noise=False)
     a.update(kw)

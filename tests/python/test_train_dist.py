@@ -79,7 +79,7 @@ def test_continue_from_the_shipped_manifest_alone(tmp_path):
     ck = tmp_path / "run"
     init_from_shipped(ck, ROOT / "public/models/h36m-web.json", preset, params=man["params"], seed=0)
     st = _load(ck)
-    net = torch_from_onnx(ROOT / "public/models/h36m-web.onnx", preset)
+    net = torch_from_onnx(ROOT / "public/models/h36m-web.fp16.onnx", preset)   # the fp32 file is not committed: the same weights
     assert st["it"] == 90_000 and st["opt"]["state"] == {}
     assert all(torch.equal(st["model"][k], v) and torch.equal(st["ema"][k], v) for k, v in net.state_dict().items())
     rows = [json.loads(l) for l in (ck / "log.jsonl").read_text().splitlines()]

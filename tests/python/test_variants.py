@@ -1,4 +1,5 @@
-"""fp16 / int8 variants of an exported net: valid ONNX files, same contract, close outputs."""
+"""fp16 / int8 variants of an exported net: valid ONNX files, same contract, close outputs; the fp32
+file regenerated from the fp16 one (export/fp32.py)."""
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from export.config import get_preset
 from export.model import TransLinear, randomize_
 from export.onnx_export import example_inputs, export_onnx
-from export.quantize import to_fp16, to_int8
+from export.quantize import to_fp16, to_int8_dynamic, to_int8_static
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,14 @@ def exported(tmp_path_factory):
     src = d / "m.onnx"
     export_onnx(net, p, src)
     to_fp16(src, d / "m.fp16.onnx", min_size=16)
-    to_int8(src, d / "m.int8.onnx")
+    to_int8_dynamic(src, d / "m.int8.onnx")
+    # static QDQ, calibrated on feeds like the sampler's (here: random, at a spread of timesteps)
+    g = np.random.default_rng(0)
+    L, C = p.dataset.n_pre, p.dataset.channels
+    feeds = [{"x_t": g.standard_normal((4, L, C)).astype(np.float32), "t": np.full(4, t, np.int64),
+              "cond": g.standard_normal((4, L, C)).astype(np.float32), "cond_mask": np.ones(4, np.float32)}
+             for t in (999, 700, 400, 100, 10)]
+    to_int8_static(src, d / "m.int8s.onnx", {}, feeds=feeds)
     return p, d
 
 
@@ -37,6 +45,7 @@ def test_variants_are_smaller_and_close(exported):
     size = (d / "m.onnx").stat().st_size
     f16 = run(d / "m.fp16.onnx", feeds)
     i8 = run(d / "m.int8.onnx", feeds)
+    i8s = run(d / "m.int8s.onnx", feeds)
     # the tiny graph is half structure; the shipped 3.8M-parameter model halves (15.8 -> 8.2 MB)
     assert (d / "m.fp16.onnx").stat().st_size < 0.85 * size
     assert (d / "m.int8.onnx").stat().st_size < size
@@ -44,6 +53,51 @@ def test_variants_are_smaller_and_close(exported):
     assert np.abs(f16 - ref).max() < 1e-2 * scale           # fp16 weights: ~1e-3 relative
     assert np.abs(f16 - ref).max() > 0                       # and it really changed the weights
     assert np.corrcoef(i8.ravel(), ref.ravel())[0, 1] > 0.99  # int8: coarser, still the same function
+    assert np.corrcoef(i8s.ravel(), ref.ravel())[0, 1] > 0.99
+    assert np.abs(i8s - ref).max() > 0
+
+
+def test_static_int8_is_qdq_with_float_attention(exported):
+    """Static int8: QuantizeLinear/DequantizeLinear around the weight products, per-channel weights,
+    and attention's activation x activation products left in float."""
+    import onnx
+    _, d = exported
+    m = onnx.load(str(d / "m.int8s.onnx"))
+    ops = [n.op_type for n in m.graph.node]
+    assert "QuantizeLinear" in ops and "DequantizeLinear" in ops
+    inits = {i.name: i for i in m.graph.initializer}
+    per_channel = [n for n in m.graph.node if n.op_type == "DequantizeLinear" and n.input[0] in inits
+                   and inits[n.input[0]].data_type == onnx.TensorProto.INT8 and len(inits[n.input[1]].dims) == 1
+                   and inits[n.input[1]].dims[0] > 1]
+    assert per_channel, "no per-channel int8 weight"
+    prod = {o: n for n in m.graph.node for o in n.output}
+    att = [n for n in m.graph.node if n.op_type == "MatMul"
+           and not any(i in prod and prod[i].op_type == "DequantizeLinear" and prod[i].input[0] in inits for i in n.input)]
+    assert att, "the attention products should stay float"
+
+
+def test_fp32_regenerated_from_fp16(exported, tmp_path):
+    """export/fp32.py: the fp16 file's weights upcast under the exporter's names, the Casts gone;
+    byte-for-byte the same file on every run, the same eps as the fp16 file, and torch_from_onnx
+    reads the fp16 file as the same net."""
+    import onnx
+
+    from export.fp32 import regenerate
+    from export.onnx_export import torch_from_onnx
+    p, d = exported
+    a = regenerate(d / "m.fp16.onnx", tmp_path / "a.onnx")
+    b = regenerate(d / "m.fp16.onnx", tmp_path / "b.onnx")
+    assert a["sha256"] == b["sha256"] and a["bytes"] == b["bytes"]
+    names = lambda f: sorted(i.name for i in onnx.load(str(f)).graph.initializer)    # noqa: E731
+    assert names(tmp_path / "a.onnx") == names(d / "m.onnx")
+    ops = lambda f: sorted(n.op_type for n in onnx.load(str(f)).graph.node)          # noqa: E731
+    assert ops(tmp_path / "a.onnx") == ops(d / "m.onnx")                 # the fp16 Casts are gone, nothing else
+    x, t, c, m = example_inputs(p, B=3, seed=4)
+    feeds = {"x_t": x.numpy(), "t": t.numpy(), "cond": c.numpy(), "cond_mask": m.numpy()}
+    assert np.abs(run(tmp_path / "a.onnx", feeds) - run(d / "m.fp16.onnx", feeds)).max() <= 1e-5
+    n16, n32 = torch_from_onnx(d / "m.fp16.onnx", p), torch_from_onnx(tmp_path / "a.onnx", p)
+    for k, v in n32.state_dict().items():
+        assert np.array_equal(v.numpy(), n16.state_dict()[k].numpy()), k
 
 
 def test_quantize_keeps_a_variants_rows_only_for_the_same_file(exported, tmp_path):

@@ -1,7 +1,9 @@
-/** src/ort.ts owns onnxruntime: runtime settings, feature detection, the WebGPU -> WebAssembly fallback, warm-up. */
+/** src/ort.ts owns onnxruntime: runtime settings, feature detection, the WebGPU -> WebAssembly fallback; the warm-up (src/predict.ts). */
 import { describe, expect, it } from 'vitest';
 import * as ort from 'onnxruntime-web';
-import { configureWebRuntime, openNoiseModel, type OrtRuntime, probeEnvironment, warmUp } from '../../src/ort';
+import { configureWebRuntime, openNoiseModel, type OrtRuntime, probeEnvironment } from '../../src/ort';
+import { modelContext, warmUpPrediction } from '../../src/predict';
+import { timeGrid } from '../../src/schedule';
 import type { NoiseModel } from '../../src/sampler';
 import { tinyBytes, tinyManifest } from './fixtures';
 
@@ -51,11 +53,17 @@ describe('onnxruntime ownership (src/ort.ts)', () => {
     await expect(openNoiseModel(failingGpu([]), new Uint8Array(10), tinyManifest(), { ...env, wantWebGPU: false })).rejects.toThrow(/could not be loaded/);
     await expect(openNoiseModel(failingGpu([]), new Uint8Array(10), tinyManifest(), env, { verify: true })).rejects.toThrow(/bytes, the manifest says/);
   });
-  it('warms up with one call of B rows at the top timestep', async () => {
-    const calls: { B: number; t: number; n: number }[] = [];
-    const model: NoiseModel = { async eps(x, t, _c, _m, B) { calls.push({ B, t: t[0], n: x.length }); return new Float32Array(x.length); } };
+  it('warms up with a whole default prediction at the batch the app will ask for', async () => {
+    const calls: { B: number; t: number }[] = [];
+    const model: NoiseModel = { async eps(x, t, _c, _m, B) { calls.push({ B, t: t[0] }); return new Float32Array(x.length); } };
     const man = tinyManifest();
-    await warmUp(model, man, 3);
-    expect(calls).toEqual([{ B: 3, t: man.noise_steps - 1, n: 3 * man.n_pre * man.channels }]);
+    const ctx = modelContext(man);
+    await warmUpPrediction(model, ctx, 3);
+    const grid = timeGrid(man.default_steps, ctx.alphaBar, man.default_grid ?? 'uniform');
+    expect(calls).toEqual(Array.from(grid.t).reverse().map((t) => ({ B: 3, t })));
+    calls.length = 0;
+    await warmUpPrediction(model, ctx, 0, 2);               // at least one sample; rounds repeat it
+    expect(calls.length).toBe(2 * man.default_steps);
+    expect(calls.every((c) => c.B === 1)).toBe(true);
   });
 });
