@@ -1,23 +1,35 @@
 /**
- * npm run bench:profile [-- --model public/models/<id>.json] [--K 10] [--runs 30]
+ * npm run bench:profile [-- --model public/models/<id>.json] [--K 10] [--runs 30] [--outside-only]
  *
  * Where the network's time goes, per operator type, in onnxruntime-web WASM (1 thread)
  * and in onnxruntime-node (native, 1 thread), from onnxruntime's own profiler; and the
  * matrix-product throughput (GFLOP/s) of each. The WASM kernels are SIMD128 (4 float
  * lanes, and this onnxruntime-web build has no relaxed-SIMD fused multiply-add), the
  * native ones AVX-512: the GEMM ratio is the floor of what the browser can reach
- * against a native runtime on this machine. Not a test: numbers depend on the machine.
+ * against a native runtime on this machine.
+ *
+ * Then the time outside the network: one default prediction (K samples at the manifest's
+ * steps, sampler and grid) is run once on onnxruntime-web to record the network's answers,
+ * and then replayed many times with a NoiseModel that hands those answers back instantly, so
+ * what is timed is the sampler alone (completion, DDIM steps, the x0 clip, transforms), for
+ * the app's first example clip and the synthetic observation, with and without the x0 clip.
+ * Not a test: numbers depend on the machine.
  */
 import { spawnSync } from 'node:child_process';
 import { mkdtempSync, readFileSync, readdirSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { parseManifest, type Manifest } from '../src/manifest';
+import { createNoiseModel, type OrtRuntime } from '../src/ort';
+import { modelContext, predict } from '../src/predict';
+import type { NoiseModel } from '../src/sampler';
+import { examplePath, exampleObservation, syntheticObservation } from './common';
+import { existsSync } from 'node:fs';
 
 const ROOT = resolve(new URL('.', import.meta.url).pathname, '..');
 const args = process.argv.slice(2);
 const opt = (k: string, d: string) => { const i = args.indexOf(`--${k}`); return i >= 0 ? args[i + 1] : d; };
-const manPath = resolve(opt('model', join(ROOT, 'public', 'models', 'h36m-web.json')));
+const manPath = resolve(opt('model', join(ROOT, 'public', 'models', 'h36m-web.fp16.json')));
 const K = Number(opt('K', '10')), RUNS = Number(opt('runs', '30')), WARM = 5;
 
 interface Ev { cat?: string; name: string; dur: number; args?: { op_name?: string; input_type_shape?: Record<string, number[]>[]; output_type_shape?: Record<string, number[]>[] } }
@@ -99,10 +111,50 @@ async function profileNode(bytes: Uint8Array, m: Manifest): Promise<Prof> {
   }
 }
 
+/** The sampler's own time per default prediction (the network replayed), median of `reps`. */
+async function outside(bytes: Uint8Array, m: Manifest): Promise<void> {
+  const ort = (await import('onnxruntime-web')) as unknown as OrtRuntime;
+  const net = await createNoiseModel(ort, bytes, m, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'profile' });
+  const ctx = modelContext(m);
+  const cfg = { samples: K, steps: m.default_steps, sampler: m.default_sampler, grid: m.default_grid ?? 'uniform', mode: 'predict' as const, seed: 1 };
+  const ex = resolve(dirname(manPath), '..', examplePath(m));
+  const obs: [string, Float64Array][] = [['synthetic', syntheticObservation(m)]];
+  if (existsSync(ex)) obs.unshift(['example', exampleObservation(m, readFileSync(ex, 'utf8'))]);
+  console.log(`\ntime outside the network: one prediction of K=${K} at the defaults (${cfg.steps} ${cfg.sampler} steps, ${cfg.grid} grid), the network's answers replayed; median of ${RUNS} runs, ms (network time: one call's median on ORT-web WASM, 1 thread)`);
+  for (const [name, observed] of obs) {
+    const answers: Float32Array[] = [];
+    let callMs: number[] = [];
+    const rec: NoiseModel = { async eps(x, t, c, cm, B) { const t0 = performance.now(); const e = await net.eps(x, t, c, cm, B); callMs.push(performance.now() - t0); answers.push(e.slice()); return e; } };
+    await predict(rec, ctx, { ...cfg, windows: [{ observed }] });
+    callMs = []; answers.length = 0;
+    await predict(rec, ctx, { ...cfg, windows: [{ observed }] });
+    callMs.sort((a, b) => a - b);
+    const call = callMs[callMs.length >> 1];
+    let n = 0;
+    const replay: NoiseModel = { async eps() { return answers[n++ % answers.length].slice(); } };
+    const row: string[] = [];
+    for (const clip of [true, false]) {
+      const ts: number[] = [];
+      for (let r = 0; r < RUNS; r++) {
+        n = 0;
+        const t0 = performance.now();
+        await predict(replay, ctx, { ...cfg, windows: [{ observed }], x0Clip: clip });
+        ts.push(performance.now() - t0);
+      }
+      ts.sort((a, b) => a - b);
+      const med = ts[ts.length >> 1];
+      row.push(`x0 clip ${clip ? 'on ' : 'off'} ${med.toFixed(2).padStart(7)} ms (${((100 * med) / (med + cfg.steps * call)).toFixed(1)}% of a prediction with the network at ${call.toFixed(1)} ms a call)`);
+    }
+    console.log(`${name.padEnd(10)} ${row.join('; ')}`);
+  }
+  await net.release();
+}
+
 async function main() {
   const m = parseManifest(JSON.parse(readFileSync(manPath, 'utf8')), manPath);
   const bytes = new Uint8Array(readFileSync(join(dirname(manPath), m.onnx)));
   if (args.includes('--child')) return webChild(bytes, m);
+  if (args.includes('--outside-only')) return outside(bytes, m);
   const web = profileWeb();
   const nat = await profileNode(bytes, m);
   const ops = [...new Set([...web.perRunUs.keys(), ...nat.perRunUs.keys()])].sort((a, b) => (web.perRunUs.get(b) ?? 0) - (web.perRunUs.get(a) ?? 0));
@@ -114,5 +166,6 @@ async function main() {
   console.log(`${'whole call'.padEnd(22)}${`${(web.runUs / 1000).toFixed(2)} ms`.padStart(22)}${`${(nat.runUs / 1000).toFixed(2)} ms`.padStart(22)}`);
   const gf = (p: Prof) => p.gemmFlops / (p.gemmUs * 1e3);
   console.log(`matrix products: ${(web.gemmFlops / 1e9).toFixed(3)} GFLOP per call; WASM ${gf(web).toFixed(1)} GFLOP/s, native ${gf(nat).toFixed(1)} GFLOP/s (native ${(gf(nat) / gf(web)).toFixed(2)}x faster)`);
+  await outside(bytes, m);
 }
 main().catch((e) => { console.error(`error: ${e instanceof Error ? e.message : e}`); process.exit(1); });

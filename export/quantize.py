@@ -4,16 +4,20 @@
 
 - fp16: weights stored as float16 with a Cast to float32 after each (the graph
   computes in float32; onnxruntime folds the casts at load time). Half the size.
-- int8: onnxruntime's static QDQ quantization, calibrated on TRAINING windows:
+- int8 (`--int8 dynamic`, the default and the shipped file): onnxruntime's dynamic
+  quantization (per-channel int8 weights, activations quantized at run time;
+  MatMulInteger), about a quarter the size.
+- int8 `--int8 static`: onnxruntime's static QDQ quantization, calibrated on TRAINING windows:
   per-channel symmetric int8 weights and per-tensor uint8 activations for the
   weight matrix products (MatMul / Gemm with a constant weight; attention's
   activation x activation products stay float), with the activation ranges
   taken from the network's inputs along the default sampler's own trajectories
   (DDIM at the manifest's steps, grid and x0 clip) on windows drawn from the
   training split. onnxruntime fuses each DequantizeLinear -> MatMul ->
-  QuantizeLinear group into an integer kernel at load. About a quarter the size.
-  `--int8 dynamic` keeps the older dynamic quantization (activations quantized
-  at run time; MatMulInteger) for comparison.
+  QuantizeLinear group into an integer kernel at load.
+- int8 `--int8 weights`: weight-only QDQ (per-output-channel int8 weights, float
+  activations).
+docs/performance.md has what each costs in accuracy and speed.
 
 Each variant is written beside the model as <id>.<dtype>.onnx with its own full
 manifest <id>.<dtype>.json (so the app, the CLI and export.evaluate take it like
@@ -78,6 +82,45 @@ def to_int8_dynamic(src: Path, dst: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         opt = _basic_optimized(src, Path(tmp))
         quantize_dynamic(str(opt), str(dst), weight_type=QuantType.QInt8, per_channel=True)
+
+
+def to_int8_weights(src: Path, dst: Path) -> None:
+    """Weight-only int8: every MatMul / Gemm weight stored as per-output-channel symmetric int8 with a
+    DequantizeLinear back to float32 (activations stay float). onnxruntime keeps the DequantizeLinear
+    nodes unless the session sets session.disable_quant_qdq = 1, which folds them into float weights at
+    load (then it runs at fp32 speed)."""
+    import tempfile
+
+    from onnx import numpy_helper
+    with tempfile.TemporaryDirectory() as tmp:
+        m = onnx.load(str(_basic_optimized(src, Path(tmp))))
+    g = m.graph
+    inits = {i.name: i for i in g.initializer}
+    weights = {}
+    for n in g.node:
+        if n.op_type in ("MatMul", "Gemm") and len(n.input) > 1 and n.input[1] in inits:
+            trans_b = n.op_type == "Gemm" and any(a.name == "transB" and a.i == 1 for a in n.attribute)
+            weights[n.input[1]] = 0 if trans_b else 1      # the output-channel axis of B
+    new_inits, dqs = [], []
+    for i in g.initializer:
+        a = numpy_helper.to_array(i)
+        if i.name not in weights or a.ndim != 2 or a.dtype != np.float32:
+            new_inits.append(i)
+            continue
+        axis = weights[i.name]
+        amax = np.abs(a).max(axis=1 - axis)
+        scale = np.where(amax > 0, amax / 127.0, 1.0).astype(np.float32)
+        q = np.clip(np.round(a / np.expand_dims(scale, 1 - axis)), -127, 127).astype(np.int8)
+        new_inits += [numpy_helper.from_array(q, i.name + "__int8"), numpy_helper.from_array(scale, i.name + "__scale")]
+        dqs.append(helper.make_node("DequantizeLinear", [i.name + "__int8", i.name + "__scale"], [i.name], axis=axis,
+                                    name=i.name + "__dq"))
+    del g.initializer[:]
+    g.initializer.extend(new_inits)
+    nodes = list(g.node)
+    del g.node[:]
+    g.node.extend(dqs + nodes)
+    onnx.checker.check_model(m)
+    onnx.save(m, str(dst))
 
 
 def calibration_feeds(src: Path, man: dict, data=None, windows: int = 64, samples: int = 5, seed: int = 1234,
@@ -149,7 +192,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", required=True, help="public/models/<id>.onnx (fp32; regenerated from <id>.fp16.onnx when absent)")
     ap.add_argument("--dtypes", default="fp16,int8")
-    ap.add_argument("--int8", default="static", choices=["static", "dynamic"], help="int8 method (default: static QDQ, calibrated)")
+    ap.add_argument("--int8", default="dynamic", choices=["dynamic", "static", "weights"],
+                    help="int8 method: dynamic (the shipped file), static (QDQ, calibrated on training windows), "
+                         "weights (weight-only QDQ); docs/performance.md compares them")
     ap.add_argument("--data", help="data folder for the calibration windows (default: $HUMANMAC_DATA or ../shared/data)")
     ap.add_argument("--calib-windows", type=int, default=64, help="training windows for the calibration (default 64)")
     ap.add_argument("--calib-method", default="percentile", choices=["minmax", "percentile", "entropy"])
@@ -177,6 +222,8 @@ def main(argv=None) -> int:
                            "note": "not committed: the fp16 file's weights upcast to float32"}
         elif dt == "int8" and args.int8 == "dynamic":
             to_int8_dynamic(src, dst)
+        elif dt == "int8" and args.int8 == "weights":
+            to_int8_weights(src, dst)
         elif dt == "int8":
             exclude = tuple(n for n in args.float_nodes.split(",") if n)
             to_int8_static(src, dst, man, args.data, method=args.calib_method, windows=args.calib_windows,
@@ -193,6 +240,9 @@ def main(argv=None) -> int:
         if dt == "int8":
             vm["quantization"] = ({"method": "dynamic", "weights": "int8 per channel", "activations": "uint8, at run time"}
                                   if args.int8 == "dynamic" else
+                                  {"method": "weight-only QDQ", "weights": "int8 per output channel, symmetric",
+                                   "activations": "float32"}
+                                  if args.int8 == "weights" else
                                   {"method": "static QDQ", "weights": "int8 per channel, symmetric",
                                    "activations": f"uint8 per tensor, calibrated ({args.calib_method})",
                                    "calibration": f"{args.calib_windows} training windows x 5 samples along the default sampler",

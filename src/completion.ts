@@ -133,23 +133,65 @@ export function projectMask(d: Dct, mask: ArrayLike<number>, C: number): MaskPro
   return { L, C, mats, index };
 }
 
-/** y <- y + P_c (a - y), in place, for one spectrum [L][C] at offset `o`. */
-export function mergeSpectrum(p: MaskProjection, y: Float64Array, a: ArrayLike<number>, o: number, ao = o, diff = new Float64Array(p.L)): void {
-  const { L, C, mats, index } = p;
-  for (let c = 0; c < C; c++) {
-    const k = index[c];
+/**
+ * y <- y + P_c (a - y), in place, for one spectrum [L][C] at offset `o`. The channels that share a
+ * projection are done together, channel innermost (contiguous in memory); each output sums
+ * P[l][m] (a - y)[m] over m in the same order as a per-channel product would.
+ */
+export function mergeSpectrum(p: MaskProjection, y: Float64Array, a: ArrayLike<number>, o: number, ao = o): void {
+  const { L, C, mats } = p;
+  const g = groupsOf(p);
+  for (let gi = 0; gi < g.length; gi++) {
+    const { k, channels } = g[gi];
+    const nc = channels.length;
     if (k === -2) continue;
     if (k === -1) {
-      for (let l = 0; l < L; l++) y[o + l * C + c] = a[ao + l * C + c];
+      for (let l = 0; l < L; l++) for (let q = 0; q < nc; q++) { const c = channels[q]; y[o + l * C + c] = a[ao + l * C + c]; }
       continue;
     }
     const P = mats[k];
-    for (let l = 0; l < L; l++) diff[l] = a[ao + l * C + c] - y[o + l * C + c];
+    const d = scratch(L * nc, 0), s = scratch(nc, 1);
+    for (let m = 0; m < L; m++) for (let q = 0; q < nc; q++) { const c = channels[q]; d[m * nc + q] = a[ao + m * C + c] - y[o + m * C + c]; }
     for (let l = 0; l < L; l++) {
-      let s = 0;
       const row = l * L;
-      for (let m = 0; m < L; m++) s += P[row + m] * diff[m];
-      y[o + l * C + c] += s;
+      for (let q = 0; q < nc; q++) s[q] = 0;
+      for (let m = 0; m < L; m++) {
+        const w = P[row + m], dm = m * nc;
+        for (let q = 0; q < nc; q++) s[q] += w * d[dm + q];
+      }
+      for (let q = 0; q < nc; q++) y[o + l * C + channels[q]] += s[q];
     }
   }
+}
+
+interface ChannelGroup {
+  /** The projection's index (mats), or -1 / -2 as in MaskProjection.index. */
+  k: number;
+  channels: Int32Array;
+}
+
+const GROUPS = new WeakMap<MaskProjection, ChannelGroup[]>();
+
+/** The channels of a projection grouped by the matrix they use (cached per projection). */
+function groupsOf(p: MaskProjection): ChannelGroup[] {
+  let g = GROUPS.get(p);
+  if (g) return g;
+  const by = new Map<number, number[]>();
+  for (let c = 0; c < p.C; c++) {
+    const k = p.index[c];
+    let list = by.get(k);
+    if (!list) by.set(k, (list = []));
+    list.push(c);
+  }
+  g = [...by].map(([k, ch]) => ({ k, channels: Int32Array.from(ch) }));
+  GROUPS.set(p, g);
+  return g;
+}
+
+const SCRATCH: Float64Array[] = [new Float64Array(0), new Float64Array(0)];
+
+/** A reusable buffer of at least n values (slot 0 or 1); the merge is synchronous, so sharing is safe. */
+function scratch(n: number, slot: number): Float64Array {
+  if (SCRATCH[slot].length < n) SCRATCH[slot] = new Float64Array(n);
+  return SCRATCH[slot];
 }

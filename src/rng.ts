@@ -51,8 +51,24 @@ export class Rng {
     return r * Math.cos(2 * Math.PI * v);
   }
 
+  /** n normals: the stream of n calls to normal(), drawn a Box-Muller pair at a time. */
   normals(n: number, out = new Float64Array(n)): Float64Array {
-    for (let i = 0; i < n; i++) out[i] = this.normal();
+    let i = 0;
+    if (n > 0 && this.spare !== null) {
+      out[i++] = this.spare;
+      this.spare = null;
+    }
+    const TWO_PI = 2 * Math.PI;
+    while (i < n) {
+      let u = 0;
+      while (u === 0) u = (this.nextU32() >>> 8) / 16777216;
+      const v = (this.nextU32() >>> 8) / 16777216;
+      const r = Math.sqrt(-2 * Math.log(u));
+      out[i++] = r * Math.cos(TWO_PI * v);
+      const second = r * Math.sin(TWO_PI * v);
+      if (i < n) out[i++] = second;
+      else this.spare = second;
+    }
     return out;
   }
 }

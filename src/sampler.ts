@@ -136,10 +136,14 @@ function x0Of(x: Float64Array, eps: ArrayLike<number>, abT: number): Float64Arra
 export function ddimStep(x: Float64Array, eps: ArrayLike<number>, abT: number, abPrev: number, clip?: (x0: Float64Array) => boolean): StepOut {
   const x0 = x0Of(x, eps, abT);
   const sqT = Math.sqrt(abT), sq1T = Math.sqrt(1 - abT);
-  const epsStep: ArrayLike<number> = clip && clip(x0) ? Float64Array.from(x0, (v, j) => (x[j] - sqT * v) / sq1T) : eps;
   const next = new Float64Array(x.length);
   const a = Math.sqrt(abPrev), s = Math.sqrt(1 - abPrev);
-  for (let j = 0; j < next.length; j++) next[j] = a * x0[j] + s * epsStep[j];
+  if (clip && clip(x0)) {
+    // eps re-derived from the clipped x0 (a plain loop: Float64Array.from with a callback was a hot spot)
+    for (let j = 0; j < next.length; j++) next[j] = a * x0[j] + s * ((x[j] - sqT * x0[j]) / sq1T);
+  } else {
+    for (let j = 0; j < next.length; j++) next[j] = a * x0[j] + s * eps[j];
+  }
   return { x: next, x0 };
 }
 
@@ -225,7 +229,6 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
   const radius = o.clipRadius;
   const clip = radius ? (x0: Float64Array) => clipX0(dct, x0, C, B, radius) > 0 : undefined;
   let masksPrev: MaskProjection[] | null = null;
-  const diff = new Float64Array(L);
   for (let n = 0; n < steps; n++) {
     o.signal?.throwIfAborted();
     const i = steps - 1 - n;
@@ -235,7 +238,7 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
     o.signal?.throwIfAborted();
     const masks = problems.map((p) => (p.lateMask && t <= lateT ? p.lateMask : p.mask));
     const impose = (x0: Float64Array) => {
-      for (let b = 0; b < B; b++) mergeSpectrum(masks[Math.floor(b / K)], x0, yKnown, b * LC, b * LC, diff);
+      for (let b = 0; b < B; b++) mergeSpectrum(masks[Math.floor(b / K)], x0, yKnown, b * LC, b * LC);
     };
     const masksChanged = masksPrev !== null && masks.some((m, k) => m !== masksPrev![k]);
     const { x: next, x0 } = o.step(x, eps, { n, steps, abT: ab[t], abPrev: abP, clip, impose, masksChanged });
@@ -251,7 +254,7 @@ export async function sample(o: SampleOptions): Promise<SampleResult> {
       known = dctInverse(dct, a, C, B);
       unknown = dctInverse(dct, next, C, B);
     }
-    for (let b = 0; b < B; b++) mergeSpectrum(masks[Math.floor(b / K)], next, a, b * LC, b * LC, diff); // Eq. 6-7
+    for (let b = 0; b < B; b++) mergeSpectrum(masks[Math.floor(b / K)], next, a, b * LC, b * LC); // Eq. 6-7
     x = next;
     if (o.onStep) await o.onStep({ step: n, steps, t, tPrev: tp, x, x0, eps, known, unknown });
   }

@@ -9,7 +9,7 @@ import pytest
 from export.config import get_preset
 from export.model import TransLinear, randomize_
 from export.onnx_export import example_inputs, export_onnx
-from export.quantize import to_fp16, to_int8_dynamic, to_int8_static
+from export.quantize import to_fp16, to_int8_dynamic, to_int8_static, to_int8_weights
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +28,7 @@ def exported(tmp_path_factory):
               "cond": g.standard_normal((4, L, C)).astype(np.float32), "cond_mask": np.ones(4, np.float32)}
              for t in (999, 700, 400, 100, 10)]
     to_int8_static(src, d / "m.int8s.onnx", {}, feeds=feeds)
+    to_int8_weights(src, d / "m.int8w.onnx")
     return p, d
 
 
@@ -46,6 +47,7 @@ def test_variants_are_smaller_and_close(exported):
     f16 = run(d / "m.fp16.onnx", feeds)
     i8 = run(d / "m.int8.onnx", feeds)
     i8s = run(d / "m.int8s.onnx", feeds)
+    i8w = run(d / "m.int8w.onnx", feeds)
     # the tiny graph is half structure; the shipped 3.8M-parameter model halves (15.8 -> 8.2 MB)
     assert (d / "m.fp16.onnx").stat().st_size < 0.85 * size
     assert (d / "m.int8.onnx").stat().st_size < size
@@ -54,6 +56,8 @@ def test_variants_are_smaller_and_close(exported):
     assert np.abs(f16 - ref).max() > 0                       # and it really changed the weights
     assert np.corrcoef(i8.ravel(), ref.ravel())[0, 1] > 0.99  # int8: coarser, still the same function
     assert np.corrcoef(i8s.ravel(), ref.ravel())[0, 1] > 0.99
+    # weight-only: per-channel int8 weights, float activations: closer than either
+    assert 0 < np.abs(i8w - ref).max() < min(np.abs(i8 - ref).max(), np.abs(i8s - ref).max())
     assert np.abs(i8s - ref).max() > 0
 
 
