@@ -1,6 +1,6 @@
 """The Python reference sampler (PyTorch) timed like `npm run bench` times the app.
 
-    python -m export.bench_ref --model public/models/h36m-web.onnx [--threads 2] [--configs 10x100,...]
+    python -m export.bench_ref --model public/models/h36m-web.fp16.onnx [--threads 2] [--configs 10x100,...]
 
 Prints one JSON line per configuration (K samples x steps, one window).
 """

@@ -1,7 +1,7 @@
 """Evaluate an exported model (the ONNX file itself, run by onnxruntime) on the
 paper's protocol, batched over many windows x samples per network call.
 
-    python -m export.evaluate --model public/models/h36m-web.onnx --dataset h36m \
+    python -m export.evaluate --model public/models/h36m-web.fp16.onnx --dataset h36m \
         [--samples 50] [--steps S] [--sampler ddim|dpmpp] [--every N] [--first F] [--baseline zero] \
         [--pipeline python|ts]
 

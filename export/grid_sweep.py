@@ -1,7 +1,7 @@
 """Sweep DDIM time grids of the family t_k = top * (k/S)^p on a window subset: the experiment
 behind the signal grid (README, "Accuracy vs cost"). Not used by the app.
 
-    python -m export.grid_sweep --model public/models/h36m-web.onnx --dataset h36m --steps 8 \\
+    python -m export.grid_sweep --model public/models/h36m-web.fp16.onnx --dataset h36m --steps 8 \\
         --p 1.5,1.25,1,0.8,0.7,0.6,0.5 [--top 991] [--every 100] [--x0-clip 0]
 
 p = 1 is the linear grid, p = 2 the quadratic one; p < 1 puts more steps at high noise. Prints one
