@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
 import math
 from pathlib import Path
 
@@ -310,6 +311,11 @@ def test_shipped_model_index():
         man = MODELS / e["manifest"]
         assert man.is_file(), f"index.json lists {e['manifest']}, which is missing"
         assert json.loads(man.read_text())["id"] == e["id"]
+        # the app loads what it lists: a committed file (fp32 files are not committed, so never listed)
+        onnx_name = json.loads(man.read_text())["onnx"]
+        tracked = subprocess.run(["git", "ls-files", "--error-unmatch", f"public/models/{onnx_name}"], cwd=ROOT,
+                                 capture_output=True)
+        assert tracked.returncode == 0, f"index.json lists {e['id']}, whose {onnx_name} is not in the repository"
 
 
 def test_reexport_keeps_metrics_only_for_the_same_file(tmp_path):
