@@ -72,30 +72,15 @@ const DRAW_PROBE = () => {
   }
 };
 
-/**
- * Build (unless `build` is false), serve, and time `1 + reps` predictions in the app. `query`: extra URL
- * parameters (e.g. `threads=1`). Returns the rows, or throws with one line saying what failed.
- */
-export async function appRows(root: string, opts: { reps?: number; query?: string; build?: boolean; chromium?: string } = {}): Promise<AppRow[]> {
-  const vite = join(root, 'node_modules', 'vite', 'bin', 'vite.js');
-  if (opts.build !== false) {
-    const b = spawnSync(process.execPath, [vite, 'build', '--logLevel', 'warn'], { cwd: root, encoding: 'utf8' });
-    if (b.status !== 0) throw new Error(`vite build failed: ${(b.stderr || b.stdout).trim().split('\n').slice(-2).join(' | ')}`);
-  }
-  const port = await freePort();
-  const url = `http://127.0.0.1:${port}/`;
-  const server = spawn(process.execPath, [vite, 'preview', '--host', '127.0.0.1', '--port', String(port), '--strictPort'], { cwd: root, stdio: 'ignore' });
-  const { chromium } = await import('playwright-core');
-  const browser = await chromium.launch({
-    executablePath: opts.chromium ?? process.env.CHROMIUM ?? '/usr/bin/chromium',
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
+type Browser = Awaited<ReturnType<typeof import('playwright-core')['chromium']['launch']>>;
+
+/** One visit in a fresh context: load, wait `settleMs`, time the first prediction and `reps` more (their median). */
+async function visit(browser: Browser, url: string, settleMs: number, reps: number): Promise<AppRow[]> {
+  const context = await browser.newContext({ viewport: { width: 1360, height: 820 }, deviceScaleFactor: 1 });
   try {
-    await waitFor(url);
-    const context = await browser.newContext({ viewport: { width: 1360, height: 820 }, deviceScaleFactor: 1 });
     await context.addInitScript(DRAW_PROBE);
     const page = await context.newPage();
-    await page.goto(`${url}${opts.query ? `?${opts.query}` : ''}`);
+    await page.goto(url);
     await page.waitForFunction(() => ['ready', 'done', 'error'].includes(document.body.dataset.status ?? ''), null, { timeout: 300_000, polling: 100 });
     const status = await page.evaluate(() => document.body.dataset.status);
     if (status === 'error') throw new Error(`the app did not load: ${await page.evaluate(() => JSON.stringify((window as unknown as { __humanmac: { errors: unknown } }).__humanmac.errors))}`);
@@ -104,9 +89,10 @@ export async function appRows(root: string, opts: { reps?: number; query?: strin
       const b = document.querySelector('[data-testid="predict"]') as HTMLButtonElement | null;
       return !!b && !b.disabled && (window as unknown as { __humanmac: { observation: unknown } }).__humanmac.observation != null;
     }, null, { timeout: 120_000, polling: 100 });
+    // a user reads the page before clicking: the first click comes `settleMs` after Predict is enabled
+    await page.waitForTimeout(settleMs);
     const rows: AppRow[] = [];
     const runs: AppRow[] = [];
-    const reps = opts.reps ?? 5;
     for (let r = 0; r <= reps; r++) {
       const row = await page.evaluate(async () => {
         type Hook = { lastPrediction: { samples: number; K: number; steps: number; sampler: string; grid: string; ms: number } | null; backend: { name: string; threads: number }; model: { id: string } };
@@ -143,11 +129,46 @@ export async function appRows(root: string, opts: { reps?: number; query?: strin
       else runs.push({ which: '', ...row });
       await page.waitForTimeout(300);
     }
-    runs.sort((a, b) => a.click_to_drawn_ms - b.click_to_drawn_ms);
-    const mid = runs[Math.floor(runs.length / 2)];
-    const workers = runs.map((x) => x.worker_ms).sort((a, b) => a - b);
-    rows.push({ ...mid, which: `median of ${runs.length}`, worker_ms: workers[Math.floor(workers.length / 2)] });
+    if (runs.length) {
+      runs.sort((a, b) => a.click_to_drawn_ms - b.click_to_drawn_ms);
+      const mid = runs[Math.floor(runs.length / 2)];
+      const workers = runs.map((x) => x.worker_ms).sort((a, b) => a - b);
+      rows.push({ ...mid, which: `median of ${runs.length} more`, worker_ms: workers[Math.floor(workers.length / 2)] });
+    }
+    return rows;
+  } finally {
     await context.close();
+  }
+}
+
+/**
+ * Build (unless `build` is false), serve, and time the app's predictions (the visits above). `query`: extra URL
+ * parameters (e.g. `threads=1`). Returns the rows, or throws with one line saying what failed.
+ */
+export async function appRows(root: string, opts: { reps?: number; query?: string; build?: boolean; chromium?: string; settleMs?: number } = {}): Promise<AppRow[]> {
+  const vite = join(root, 'node_modules', 'vite', 'bin', 'vite.js');
+  if (opts.build !== false) {
+    const b = spawnSync(process.execPath, [vite, 'build', '--logLevel', 'warn'], { cwd: root, encoding: 'utf8' });
+    if (b.status !== 0) throw new Error(`vite build failed: ${(b.stderr || b.stdout).trim().split('\n').slice(-2).join(' | ')}`);
+  }
+  const port = await freePort();
+  const url = `http://127.0.0.1:${port}/`;
+  const server = spawn(process.execPath, [vite, 'preview', '--host', '127.0.0.1', '--port', String(port), '--strictPort'], { cwd: root, stdio: 'ignore' });
+  const { chromium } = await import('playwright-core');
+  const browser = await chromium.launch({
+    executablePath: opts.chromium ?? process.env.CHROMIUM ?? '/usr/bin/chromium',
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+  try {
+    await waitFor(url);
+    const rows: AppRow[] = [];
+    // two visits: the first prediction clicked as soon as Predict is enabled, and clicked after
+    // `settleMs` (the page's own start-up drawing done); the second visit also times `reps` more
+    for (const [settle, reps] of [[0, 0], [opts.settleMs ?? 2000, opts.reps ?? 5]] as const) {
+      const got = await visit(browser, `${url}${opts.query ? `?${opts.query}` : ''}`, settle, reps);
+      rows.push({ ...got[0], which: settle ? `first, clicked ${settle / 1000} s after Predict is enabled` : 'first, clicked as soon as Predict is enabled' });
+      rows.push(...got.slice(1));
+    }
     return rows;
   } finally {
     await browser.close();

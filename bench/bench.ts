@@ -1,6 +1,6 @@
 /**
  * npm run bench [-- --model public/models/<id>.json] [--configs 10x100,10x20] [--observation example|synthetic]
- *                  [--no-browser] [--no-python] [--no-app] [--app-reps 5]
+ *                  [--no-browser] [--no-python] [--no-app] [--app-reps 5] [--app-settle 2000]
  *
  * Times whole predictions (one window, K samples, DDIM) in: the Python reference
  * sampler (PyTorch), Node with onnxruntime-web WASM at 1 and 2 threads, Node with
@@ -102,7 +102,7 @@ function appTable(): void {
     const base = same ? rows.find((x) => x.runtime === `chromium-wasm-${r.threads}t` && rowKey(x) === k) : undefined;
     const ratio = base ? ` (${(r.click_to_drawn_ms / base.total_ms).toFixed(2)}x chromium-wasm-${r.threads}t ${base.total_ms.toFixed(0)} ms)`
       : same ? ' (no sampler-only row of this configuration: add it with --configs)' : ` (the app loaded ${r.model}, not ${basename(manPath, '.json')}: no ratio)`;
-    console.log(`${k.padStart(10)}  ${r.which.padEnd(12)} ${r.click_to_drawn_ms.toFixed(0).padStart(6)} ms${ratio}; the worker's own time ${r.worker_ms.toFixed(0)} ms`);
+    console.log(`${k.padStart(10)}  ${r.click_to_drawn_ms.toFixed(0).padStart(6)} ms${ratio}; the worker's own time ${r.worker_ms.toFixed(0)} ms: ${r.which}`);
   }
 }
 
@@ -120,7 +120,7 @@ async function main() {
   if (!flag('no-app') && !flag('no-browser')) {
     process.stderr.write('bench: the built app in Chromium (vite build + preview) ...\n');
     try {
-      inApp.push(...(await appRows(ROOT, { reps: Number(opt('app-reps') ?? 5) })));
+      inApp.push(...(await appRows(ROOT, { reps: Number(opt('app-reps') ?? 5), settleMs: Number(opt('app-settle') ?? 2000) })));
     } catch (e) {
       process.stderr.write(`bench: the in-app run failed: ${e instanceof Error ? e.message : e}\n`);
     }

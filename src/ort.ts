@@ -45,15 +45,15 @@ export interface Environment {
 
 /**
  * WASM threads for a machine with `cores` logical cores, from measurements (docs/performance.md,
- * "Threads"): onnxruntime-web fixes its thread pool when it first starts in a worker, so the count
- * cannot be probed and changed at load; it comes from this table. On 2 cores, 2 threads give the
- * default prediction in the built app in about 0.6x the time of 1 (the page's drawing pauses while
- * the worker samples, so it does not need a core of its own); beyond 2 cores (not measured here) the
- * count is onnxruntime-web's own default, half the cores, at most 4.
+ * "Threads"). onnxruntime-web fixes its thread pool when it first starts in a worker, so the count
+ * cannot be probed and then changed at load: it comes from this table. On 2 cores (measured: the
+ * built app, click to drawn, default prediction) 1 thread is as fast as 2 or up to 2.4x faster,
+ * because the page's drawing and the GPU process need the other core; beyond 2 cores (not measured
+ * here) it is onnxruntime-web's own default, half the cores, at most 4. `?threads=N` overrides it.
  */
 export function wasmThreads(cores: number): number {
   const n = Number.isFinite(cores) && cores >= 1 ? Math.floor(cores) : 1;
-  if (n <= 2) return n;
+  if (n <= 2) return 1;
   return Math.min(4, Math.ceil(n / 2));
 }
 

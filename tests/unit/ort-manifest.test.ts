@@ -12,18 +12,18 @@ const wasm = { backend: 'wasm' as const, executionProviders: ['wasm'], threads: 
 
 describe('chooseBackend', () => {
   it('uses WASM threads only when cross-origin isolated, as many as the measured table gives', () => {
-    expect([1, 2, 3, 4, 8, 16].map(wasmThreads)).toEqual([1, 2, 2, 2, 4, 4]);
+    expect([1, 2, 3, 4, 8, 16].map(wasmThreads)).toEqual([1, 1, 2, 2, 4, 4]);
     expect(wasmThreads(NaN)).toBe(1);
     expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 8 }).threads).toBe(4);
-    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2 }).threads).toBe(2);
+    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2 }).threads).toBe(1);
     const c = chooseBackend({ wantWebGPU: false, hasWebGPU: true, crossOriginIsolated: false, hardwareConcurrency: 8 });
     expect(c.threads).toBe(1);
     expect(c.reason).toMatch(/not cross-origin isolated/);
   });
   it('takes an explicit thread count (?threads=N) over the table, only when isolated', () => {
-    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2, threads: 1 }).threads).toBe(1);
+    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2, threads: 2 }).threads).toBe(2);
     expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2, threads: 3 }).reason).toMatch(/3 threads/);
-    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 2, threads: 0 }).threads).toBe(2);
+    expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: true, hardwareConcurrency: 4, threads: 0 }).threads).toBe(2);
     expect(chooseBackend({ wantWebGPU: false, hasWebGPU: false, crossOriginIsolated: false, hardwareConcurrency: 2, threads: 2 }).threads).toBe(1);
   });
   it('falls back from WebGPU with a reason', () => {
