@@ -11,7 +11,7 @@
  * after 0.5 s, so its examples carry 0.6-1.5 s of ground truth). Each is scored as the app shows it
  * (the model's default download and settings, K samples, seed 0): best-of-K ADE over the real
  * continuation, beside zero-velocity (the last observed pose held). public/examples/<model>/index.json
- * lists them best-first by that ratio, with their labels, scores and the CMU acknowledgement.
+ * lists them in CMU_CLIPS order, with their labels, scores and the CMU acknowledgement.
  */
 import { existsSync, mkdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { basename, dirname, join, resolve } from 'node:path';
@@ -24,15 +24,19 @@ import { importBvhClip } from './bvh-io';
 
 const ROOT = resolve(dirname(new URL(import.meta.url).pathname), '..', '..');
 
-/** The CMU clips and what they show (the CMU index's descriptions, in words a visitor reads). */
+/**
+ * The CMU clips and what they show (the CMU index's descriptions, in words a visitor reads), in the
+ * order the app lists them. The first is the one the app opens with: a clip both models predict
+ * better than zero-velocity (see the scores in index.json) with 1.4 s of real continuation at 50 fps.
+ */
 export const CMU_CLIPS: readonly { file: string; label: string }[] = [
+  { file: '102_31.bvh', label: 'Basketball: drive left, then right' },
   { file: '09_03.bvh', label: 'Run' },
   { file: '16_53.bvh', label: 'Run, then turn right' },
   { file: '75_02.bvh', label: 'Run and jump' },
   { file: '102_03.bvh', label: 'Basketball: tight move to the left' },
   { file: '102_15.bvh', label: 'Basketball: spin to the right' },
   { file: '102_16.bvh', label: 'Basketball: evasive walk to the left' },
-  { file: '102_31.bvh', label: 'Basketball: drive left, then right' },
   { file: '127_30.bvh', label: 'Run and duck under an obstacle' },
 ];
 
@@ -108,10 +112,9 @@ async function main(): Promise<void> {
       process.stderr.write(`${id} ${c.file}: ${frames} frames, ADE best of ${K} ${sc.ade.toFixed(4)} vs zero-velocity ${sc.zeroVelocity.toFixed(4)}\n`);
     }
     await model.release();
-    rows.sort((a, b) => a.ade_best_of_k / a.ade_zero_velocity - b.ade_best_of_k / b.ade_zero_velocity);
     writeFileSync(join(outDir, 'index.json'), JSON.stringify({
       model: id, scored_with: manifest.id, sha256: manifest.sha256,
-      how: `CMU motion capture through the project's BVH importer (npm run examples); scored with ${manifest.id} at its defaults, ${K} samples, seed 0; listed best first by ADE / zero-velocity ADE`,
+      how: `CMU motion capture through the project's BVH importer (npm run examples); scored with ${manifest.id} at its defaults, ${K} samples, seed 0`,
       acknowledgement: CMU_ACKNOWLEDGEMENT, samples: K, examples: rows,
     }, null, 1) + '\n');
     process.stderr.write(`wrote ${outDir} (${rows.length} examples)\n`);

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
 import math
 from pathlib import Path
 
@@ -267,15 +268,21 @@ MANIFESTS = sorted(p for p in MODELS.glob("*.json") if p.name != "index.json")
     MANIFESTS or [pytest.param(None, marks=pytest.mark.skip(
         reason="no shipped model yet: public/models/*.json (other than index.json) does not exist"))],
     ids=[p.stem for p in MANIFESTS] or ["none"])
-def test_shipped_model_matches_manifest(manifest):
+def test_shipped_model_matches_manifest(manifest, tmp_path):
     """Every shipped model: the file is the one its manifest names (sha256, bytes), it
-    keeps the ONNX contract, and onnxruntime agrees with PyTorch on its weights."""
+    keeps the ONNX contract, and onnxruntime agrees with PyTorch on its weights. A base
+    manifest's fp32 file is not committed: it is regenerated from the fp16 file
+    (export/fp32.py) and must come out as the very file the manifest names."""
     import types
 
     from export.config import DATASETS, ModelConfig
+    from export.fp32 import regenerate
     from export.onnx_export import torch_from_onnx
     man = json.loads(manifest.read_text())
     onnx_path = manifest.parent / man["onnx"]
+    if man.get("fp32"):
+        onnx_path = tmp_path / man["onnx"]
+        regenerate(manifest.parent / man["fp32"]["from"], onnx_path)
     assert onnx_path.is_file(), f"{manifest.name} names {man['onnx']}, which is missing"
     assert man["sha256"] == _sha256(onnx_path)
     assert man["bytes"] == onnx_path.stat().st_size
@@ -289,6 +296,8 @@ def test_shipped_model_matches_manifest(manifest):
     _check_contract(sess, L, C)
     # a variant (fp16 / int8, export/quantize.py) is compared with the fp32 net it was made from
     base = manifest.parent / (man["variant_of"] + ".onnx") if man.get("variant_of") else onnx_path
+    if not base.is_file():
+        base = manifest.parent / (man["variant_of"] + ".fp16.onnx")   # the same weights (torch_from_onnx upcasts)
     net = torch_from_onnx(base, types.SimpleNamespace(model=ModelConfig(**man["model"]), dataset=cfg))
     assert count_parameters(net) == man["params"]
     f = _feeds(3, L, C, seed=0)
@@ -314,6 +323,11 @@ def test_shipped_model_index():
         man = MODELS / e["manifest"]
         assert man.is_file(), f"index.json lists {e['manifest']}, which is missing"
         assert json.loads(man.read_text())["id"] == e["id"]
+        # the app loads what it lists: a committed file (fp32 files are not committed, so never listed)
+        onnx_name = json.loads(man.read_text())["onnx"]
+        tracked = subprocess.run(["git", "ls-files", "--error-unmatch", f"public/models/{onnx_name}"], cwd=ROOT,
+                                 capture_output=True)
+        assert tracked.returncode == 0, f"index.json lists {e['id']}, whose {onnx_name} is not in the repository"
 
 
 def test_reexport_keeps_metrics_only_for_the_same_file(tmp_path):
