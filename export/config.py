@@ -85,7 +85,8 @@ class Preset:
     x0_clip: float | None = None
     # rigid skeletons (not in the reference, export/rigid.py): where sampling holds every bone at
     # the observed length: "end" (the samples), "x0" (every x0 estimate), "both", "off" (the reference).
-    # On every 10th H36M test window "end" gives the lowest ADE/FDE of the four (docs/evaluation.md)
+    # On every 10th H36M test window "end" and "both" give ADE/FDE about 1 % under "off", "end" the
+    # highest APD, and "end" costs nothing per step, so the web presets use it (docs/sampling.md)
     rigid: str = "off"
     notes: str = ""
 

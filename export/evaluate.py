@@ -238,6 +238,40 @@ def _bone_stats(hist) -> dict:
     return {"BL50": round(100 * hist.quantile(0.5), 3), "BL99": round(100 * hist.quantile(0.99), 3)}
 
 
+def sibling_row(row: dict) -> dict:
+    """The row of `row`'s sibling (the same samples with the end projection toggled), with the command
+    that gives it on its own (the Python pipeline samples both the same way)."""
+    sib = {**{k: v for k, v in row.items() if k != "sibling"}, **row["sibling"]}
+    cmd = row["command"]
+    sib["command"] = (cmd.replace(f"--rigid {row['rigid']}", f"--rigid {sib['rigid']}") if f"--rigid {row['rigid']}" in cmd
+                      else f"{cmd} --rigid {sib['rigid']}")
+    return sib
+
+
+def write_manifest_row(model: Path, row: dict) -> None:
+    """Put an evaluation row into the model's manifest, replacing the row of the same settings."""
+    mp = model.with_suffix(".json")
+    man = json.loads(mp.read_text())
+    keep = [m for m in man.get("metrics", [])
+            if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every"),
+                m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0), m.get("rigid", "off")) !=
+            (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"], row["x0_clip"],
+             row["pipeline"], row.get("first", 0), row["rigid"])]
+    new = {k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
+                               "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}
+    if row["x0_clip"] is not None:      # rows without the key were sampled without clipping
+        new["x0_clip"] = row["x0_clip"]
+    if row["pipeline"] != "python":     # rows without the key come from the Python sampler
+        new["pipeline"] = row["pipeline"]
+    if row.get("first"):
+        new["first"] = row["first"]
+    if row["rigid"] != "off":           # rows without the key were sampled without the projection
+        new["rigid"] = row["rigid"]
+    new.update({k: row[k] for k in ("BL50", "BL99") if k in row})
+    man["metrics"] = keep + [new]
+    mp.write_text(json.dumps(man, indent=1) + "\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", help="public/models/<id>.onnx")
@@ -277,26 +311,9 @@ def main(argv=None) -> int:
     row["command"] = "python -m export.evaluate " + " ".join(shlex.quote(a) for a in argv_used if a != "--write-manifest")
     print(json.dumps(row), flush=True)
     if args.write_manifest and args.model:
-        mp = Path(args.model).with_suffix(".json")
-        man = json.loads(mp.read_text())
-        keep = [m for m in man.get("metrics", [])
-                if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every"),
-                    m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0), m.get("rigid", "off")) !=
-                (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"], row["x0_clip"],
-                 row["pipeline"], row.get("first", 0), row["rigid"])]
-        new = {k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
-                                   "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}
-        if row["x0_clip"] is not None:      # rows without the key were sampled without clipping
-            new["x0_clip"] = row["x0_clip"]
-        if row["pipeline"] != "python":     # rows without the key come from the Python sampler
-            new["pipeline"] = row["pipeline"]
-        if row.get("first"):
-            new["first"] = row["first"]
-        if row["rigid"] != "off":           # rows without the key were sampled without the projection
-            new["rigid"] = row["rigid"]
-        new.update({k: row[k] for k in ("BL50", "BL99") if k in row})
-        man["metrics"] = keep + [new]
-        mp.write_text(json.dumps(man, indent=1) + "\n")
+        write_manifest_row(Path(args.model), row)
+        if "sibling" in row:                # the same samples with the end projection toggled
+            write_manifest_row(Path(args.model), sibling_row(row))
     return 0
 
 

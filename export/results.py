@@ -38,7 +38,8 @@ def manifests(models: Path = MODELS) -> list[dict]:
 
 def _is_default(m: dict, r: dict) -> bool:
     return (r["sampler"] == m["default_sampler"] and r.get("grid", "uniform") == m.get("default_grid", "uniform")
-            and r["steps"] == m["default_steps"] and r.get("x0_clip") == m.get("x0_clip"))
+            and r["steps"] == m["default_steps"] and r.get("x0_clip") == m.get("x0_clip")
+            and r.get("rigid", "off") == m.get("rigid", "off"))
 
 
 def _windows(r: dict) -> str:
@@ -67,7 +68,9 @@ def render(models: Path = MODELS) -> str:
         "is more diverse), the others are errors in metres (lower is better). \"default\" marks the",
         "manifest's own sampling settings, the ones the app and the CLI use. Pipeline `ts` is the",
         "product's own TypeScript sampler as the CLI and the app run it (`--pipeline ts`); `python` is the",
-        "PyTorch port of the reference sampler on the same ONNX file (docs/evaluation.md).",
+        "PyTorch port of the reference sampler on the same ONNX file (docs/evaluation.md). Rigid: where the",
+        "bones were held at the observed lengths (docs/sampling.md); BL50 / BL99 the bone-length error of",
+        "the predicted frames, median and 99th percentile (\"–\": not measured by that row's run).",
         "",
     ]
     by_ds: dict[str, list[dict]] = {}
@@ -82,7 +85,7 @@ def render(models: Path = MODELS) -> str:
         for m in ms:
             rows = sorted(m.get("metrics", []), key=lambda r: (-r["windows"], r["sampler"], r.get("grid", "uniform"),
                                                                r["steps"], r.get("x0_clip") or 0,
-                                                               _pipeline(r) != "ts"))
+                                                               r.get("rigid", "off"), _pipeline(r) != "ts"))
             what = f"{m['id']}" + (f" ({m.get('dtype')} file of {m['variant_of']})" if m.get("variant_of") else
                                    f" ({m['params'] / 1e6:.1f}M parameters)")
             lines += [f"### {what}", ""]
@@ -93,16 +96,17 @@ def render(models: Path = MODELS) -> str:
             if not rows:
                 lines += ["No metric rows in its manifest.", ""]
                 continue
-            lines += ["| pipeline | sampler | grid | steps | x0 clip | windows | K | " + " | ".join(METRICS)
-                      + " | eval s | command |",
-                      "|---|---|---|---:|---:|---|---:|" + "---:|" * len(METRICS) + "---:|---|"]
+            lines += ["| pipeline | sampler | grid | steps | x0 clip | rigid | windows | K | " + " | ".join(METRICS)
+                      + " | BL50 % | BL99 % | eval s | command |",
+                      "|---|---|---|---:|---:|---|---|---:|" + "---:|" * len(METRICS) + "---:|---:|---:|---|"]
             for r in rows:
                 sampler = r["sampler"].upper() + (" (default)" if _is_default(m, r) else "")
                 clip = "off" if r.get("x0_clip") is None else f"{r['x0_clip']:g}"
                 vals = " | ".join(f"{r[k]:.4f}" if k != "APD" else f"{r[k]:.3f}" for k in METRICS)
                 earlier = " (earlier export)" if r.get("onnx_sha256", m["sha256"]) != m["sha256"] else ""
-                lines.append(f"| {_pipeline(r)}{earlier} | {sampler} | {r.get('grid', 'uniform')} | {r['steps']} | {clip} | {_windows(r)} | "
-                             f"{r['samples']} | {vals} | {r['seconds']:.0f} | `{r['command']}` |")
+                bl = " | ".join(f"{r[k]:.3f}" if k in r else "–" for k in ("BL50", "BL99"))
+                lines.append(f"| {_pipeline(r)}{earlier} | {sampler} | {r.get('grid', 'uniform')} | {r['steps']} | {clip} | "
+                             f"{r.get('rigid', 'off')} | {_windows(r)} | {r['samples']} | {vals} | {bl} | {r['seconds']:.0f} | `{r['command']}` |")
             lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 

@@ -90,3 +90,21 @@ def test_ts_and_python_pipelines_end_rigid(mode):
     off = list(iter_ts_windows(ROOT / "tests" / "fixtures" / "tiny.onnx", obs, n_frames=125, K=2, steps=4, seed=3,
                                sampler="ddim", grid="signal", x0_clip=False, batch_windows=2, threads=1, rigid="off"))
     assert np.nanmax(rigid.deviations(off[0][1], lengths[:, None], man["parents"])) > 0.05
+
+
+def test_sibling_row_is_the_same_samples_with_the_end_projection_toggled(tmp_path):
+    import json
+    from export.evaluate import sibling_row, write_manifest_row
+    row = {"sampler": "ddim", "grid": "signal", "steps": 8, "samples": 50, "windows": 494, "every": 10, "x0_clip": 1.15,
+           "pipeline": "python", "rigid": "off", "APD": 5.6, "ADE": 0.41, "FDE": 0.53, "MMADE": 0.51, "MMFDE": 0.56,
+           "BL50": 5.1, "BL99": 46.3, "seconds": 1.0, "seed": 0, "command": "python -m export.evaluate --rigid off",
+           "sibling": {"rigid": "end", "APD": 5.7, "ADE": 0.40, "FDE": 0.52, "MMADE": 0.5, "MMFDE": 0.55, "BL50": 0.001, "BL99": 0.001}}
+    sib = sibling_row(row)
+    assert sib["rigid"] == "end" and sib["ADE"] == 0.40 and sib["command"] == "python -m export.evaluate --rigid end"
+    assert "sibling" not in sib and sib["windows"] == 494
+    m = tmp_path / "m.json"
+    m.write_text(json.dumps({"metrics": []}))
+    for r in (row, sib, sib):                       # the same settings twice: replaced, not added
+        write_manifest_row(tmp_path / "m.onnx", r)
+    rows = json.loads(m.read_text())["metrics"]
+    assert [r.get("rigid", "off") for r in rows] == ["off", "end"] and rows[1]["BL99"] == 0.001
