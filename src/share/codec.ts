@@ -31,6 +31,8 @@
  * before any is allocated. Only numbers and the manifest's own strings come out.
  */
 import { dctInverse, makeDct, type Dct } from '../dct';
+import { toModelSpace } from '../pose';
+import { observedLengths, projectRigidRows } from '../rigid';
 import { type ModelDims, modelDims } from '../dims';
 import { gridStepsError, maxGridSteps } from '../grid';
 import type { Manifest } from '../manifest';
@@ -102,6 +104,8 @@ export const SHARE_LIMITS = {
 export const POSITION_STEPS_PER_METRE = 10000;
 /** The encoder keeps every reconstructed joint of every sample within this (metres). */
 export const SPECTRUM_ERROR_TARGET = 0.9e-3;
+/** How much finer the spectra of samples made rigid at the end may be stored, tried in order (see encodeShare). */
+const RIGID_FINER = [1.5, 2, 3, 4, 6, 8, 12, 16, 24];
 
 const ENVELOPE = 9;
 const SHA_BYTES = 32;
@@ -273,7 +277,24 @@ export function encodeShare(view: SharedView, manifest: Manifest): string {
   const targetInts = flags & F_TARGET ? quantisePositions(view.target!) : null;
   const refInts = flags & F_REFERENCE ? quantisePositions(view.reference!) : null;
   const dct = dctFor(N, L);
-  const step = chooseStep(dct, view.spectra, K, C, rootDelta, SPECTRUM_ERROR_TARGET);
+  let step = chooseStep(dct, view.spectra, K, C, rootDelta, SPECTRUM_ERROR_TARGET);
+  // rigid end: the decoder places each joint from its parent along the decoded bone, so errors add up
+  // along a chain; the step is made finer until the rigid samples it decodes to are within the target too
+  if (view.rigidEnd) {
+    const par = manifest.parents;
+    const exact = dctInverse(dct, view.spectra, C, K);
+    projectRigidRows(exact, K, K, N, par, [observedLengths(toModelSpace(view.observation, H, J), H, par)]);
+    const lengthsQ = [observedLengths(toModelSpace(obsDecoded, H, J), H, par)];
+    for (const finer of RIGID_FINER) {
+      step = chooseStep(dct, view.spectra, K, C, rootDelta, SPECTRUM_ERROR_TARGET / finer);
+      const qq = step.code / Q_PER_METRE;
+      const back = dctInverse(dct, step.ints.map((v) => v * qq), C, K);
+      projectRigidRows(back, K, K, N, par, lengthsQ);
+      let worst = 0;
+      for (let i = 0; i < back.length; i += 3) worst = Math.max(worst, Math.hypot(back[i] - exact[i], back[i + 1] - exact[i + 1], back[i + 2] - exact[i + 2]));
+      if (worst + Math.hypot(rootDelta[0], rootDelta[1], rootDelta[2]) <= SPECTRUM_ERROR_TARGET) break;
+    }
+  }
   if (!(step.maxError <= SPECTRUM_ERROR_TARGET)) invalid('the samples cannot be stored within the error target');
 
   const w = new ByteWriter();

@@ -93,8 +93,8 @@ test('static host without COOP/COEP: the service worker reloads the first visit 
   assert.equal(r.nav, 'reload', 'the first visit reloaded once under the service worker');
   assert.equal(host.requests.get('/') - navigations, 1, 'one navigation reached the host; the reload went through the service worker');
   assert.equal(r.backend.name, 'wasm');
-  assert.equal(r.backend.threads, 2, 'with 3 cores offered the worker runs 2 WebAssembly threads (1 without isolation)');
-  assert.match(r.backend.reason, /2 threads/);
+  assert.equal(r.backend.threads, 3, 'with ?threads=3 the isolated worker runs 3 WebAssembly threads (1 without isolation)');
+  assert.match(r.backend.reason, /3 threads/);
   assert.ok(r.csp?.includes("script-src 'self' 'wasm-unsafe-eval'"), 'the CSP meta is served');
   // the policy is in force on the page the service worker served: an inline script is refused
   b.cspExpected = true;

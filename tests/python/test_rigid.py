@@ -86,10 +86,11 @@ def test_ts_and_python_pipelines_end_rigid(mode):
     samples = out[0][1]                                                # [W, K, N, C]
     model_obs = (obs[:, :, 1:] - obs[:, :, :1]).reshape(2, 25, -1)
     lengths = rigid.observed_lengths(model_obs, man["parents"])
-    assert np.nanmax(rigid.deviations(samples, lengths[:, None], man["parents"])) < 1e-5
+    pred = samples[:, :, 25:]                                          # the predicted frames (the observed ones are kept)
+    assert np.nanmax(rigid.deviations(pred, lengths[:, None], man["parents"])) < 1e-5
     off = list(iter_ts_windows(ROOT / "tests" / "fixtures" / "tiny.onnx", obs, n_frames=125, K=2, steps=4, seed=3,
                                sampler="ddim", grid="signal", x0_clip=False, batch_windows=2, threads=1, rigid="off"))
-    assert np.nanmax(rigid.deviations(off[0][1], lengths[:, None], man["parents"])) > 0.05
+    assert np.nanmax(rigid.deviations(off[0][1][:, :, 25:], lengths[:, None], man["parents"])) > 0.05
 
 
 def test_sibling_row_is_the_same_samples_with_the_end_projection_toggled(tmp_path):

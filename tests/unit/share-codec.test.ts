@@ -204,7 +204,9 @@ describe('share codec: round trips', () => {
     const back = decodeShare(s, man);
     expect(back.rigidEnd).toBe(true);
     expect(parseFields(bytesOf(s)).flags & 16).toBe(16);
-    expect(Array.from(back.spectra)).toEqual(Array.from(decodeShare(link3, man).spectra));   // the same samples
+    // stored at least as finely as a plain link (finer where the rigid decode needs it)
+    expect(maxDistance(sampleWorld(back, man), sampleWorld(predict3, man))).toBeLessThanOrEqual(1e-3);
+    expect(s.length).toBeGreaterThanOrEqual(link3.length);
     expect(encodeShare({ ...predict3, rigidEnd: false }, man)).toBe(link3);
     expect('rigidEnd' in decodeShare(link3, man)).toBe(false);
   });
