@@ -31,14 +31,12 @@ export interface ParsedSource {
 }
 
 /**
- * Where a clip's observation window starts by default: at the start when the
- * clip is long enough for a ground-truth continuation, else at its last t_his
- * frames. (A BVH's T-pose frame 0 is already gone: the importer detects it.)
+ * Where a clip's observation window starts by default: at its first frame, which leaves
+ * the longest real continuation (all of t_pred, or as much as a shorter clip has) for
+ * the ground truth and ADE/FDE. (A BVH's T-pose frame 0 is already gone: the importer detects it.)
  */
-export function defaultStart(frames: number, m: Manifest): number {
-  const N = m.t_his + m.t_pred;
-  if (frames >= N) return 0;
-  return Math.max(0, frames - m.t_his);
+export function defaultStart(_frames: number, _m: Manifest): number {
+  return 0;
 }
 
 function checkLength(frames: number, m: Manifest, what: string, fps: number): void {

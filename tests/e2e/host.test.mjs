@@ -188,6 +188,8 @@ test('share link on a cold profile: the samples are drawn while the model downlo
     predict: document.querySelector('[data-testid="predict"]').disabled, resample: document.querySelector('[data-testid="resample"]').disabled,
     load: document.querySelector('[data-testid="shared-info"]')?.textContent ?? '',
   }));
+  // the samples can be drawn before the page even asks for the model: wait for its request to reach the host
+  for (let i = 0; i < 300 && host.held < 1; i++) await new Promise((res) => setTimeout(res, 100));
   const held = host.held;
   console.log(`  link opened: samples drawn ${wall} ms after opening it (${r.drawn.toFixed(0)} ms into the ${r.nav === 'reload' ? 'reloaded ' : ''}page); model requests held by the host: ${held}; status "${r.status}"`);
   assert.ok(held >= 1, 'the model download is waiting on the host');

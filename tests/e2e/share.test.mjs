@@ -85,7 +85,8 @@ test('share: links for K=1 and K=10, sizes', async () => {
   const ten = await share();
   const payload = codec.payloadFromUrl(ten.url);
   console.log(`  share link, K=10: ${ten.url.length} characters (${ten.bytes} bytes, payload ${payload.length}); "${ten.size}"`);
-  assert.ok(ten.bytes <= 16 * 1024, `a K=10 link is ${ten.bytes} bytes (limit 16 KB)`);
+  // rigid samples (the default) are stored finer (src/share/codec.ts): 16 KB without, 20 KB with
+  assert.ok(ten.bytes <= 20 * 1024, `a K=10 link is ${ten.bytes} bytes (limit 20 KB)`);
   assert.ok(one.bytes < ten.bytes);
   assert.match(ten.url, /#s=[A-Za-z0-9_-]+$/);
   // the link decodes (outside the app too) to the model, settings and samples shown

@@ -387,6 +387,8 @@ def test_evaluate_reproduces_the_manifests_rows(model_id, capsys):
         argv = shlex.split(r["command"])[3:]                 # after "python -m export.evaluate"
         assert argv[argv.index("--model") + 1] == f"public/models/{model_id}.onnx"
         argv[argv.index("--model") + 1] = str(model)
+        if "--rigid" not in argv:                            # rows without the key were sampled without the projection
+            argv += ["--rigid", r.get("rigid", "off")]
         capsys.readouterr()
         assert evaluate_main(argv) == 0
         got = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
