@@ -351,7 +351,7 @@ def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
     model = ROOT / "public" / "models" / "humaneva-web.fp16.onnx"
     args = types.SimpleNamespace(model=str(model), dataset="humaneva", samples=4, steps=5, sampler="ddim",
                                  grid="uniform", every=20, baseline=None, seed=3, threads=1, batch_windows=3,
-                                 data=None, x0_clip=0)
+                                 data=None, x0_clip=0, rigid="off")
     row = evaluate(args)
     _, proto = humaneva_protocol
     sub = proto.subset(20)
