@@ -43,9 +43,9 @@ export function fileStem(s: AppState): string {
   return `humanmac-${safe(s.manifest?.id ?? 'model')}-${sm?.mode ?? 'predict'}-seed${sm?.seed ?? 0}`;
 }
 
-/** Save text as a file: a Blob URL on a temporary <a download>, revoked afterwards. */
-export function download(name: string, text: string, type: string): void {
-  const url = URL.createObjectURL(new Blob([text], { type }));
+/** Save text or bytes as a file: a Blob URL on a temporary <a download>, revoked afterwards. */
+export function download(name: string, data: string | BlobPart, type: string): void {
+  const url = URL.createObjectURL(new Blob([data], { type }));
   const a = document.createElement('a');
   a.href = url;
   a.download = name;

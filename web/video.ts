@@ -8,7 +8,7 @@
  * it (the playback's length, or the last frame's timestamp if later) into the file; the EBML
  * helpers here are pure and tested in Node (tests/unit/webm.test.ts).
  */
-import { fileStem } from './export';
+import { download, fileStem } from './export';
 import { playhead, type Store, timelineLength } from './state';
 
 /**
@@ -292,14 +292,5 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
   // until then (a slow renderer or a late capture of the final frame leaves the last timestamp before the end)
   const ft = frameTimes(raw);
   const bytes = ft ? withWebmDuration(raw, Math.max(ft.last - ft.first, total)) : raw;
-  const url = URL.createObjectURL(new Blob([bytes as BlobPart], { type: 'video/webm' }));
-  const a = document.createElement('a');
-  a.href = url;
-  a.download = `${fileStem(store.get())}.webm`;
-  a.rel = 'noopener';
-  a.style.display = 'none';
-  document.body.appendChild(a);
-  a.click();
-  a.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 30_000);
+  download(`${fileStem(store.get())}.webm`, bytes as BlobPart, 'video/webm');
 }
