@@ -24,8 +24,9 @@ import { type Plugin, defineConfig } from 'vite';
 
 const ROOT = import.meta.dirname;
 const ORT_DIST = resolve(ROOT, 'node_modules/onnxruntime-web/dist');
-/** The runtime files the WebGPU build of onnxruntime-web loads (it also runs the WASM EP). */
-const ORT_FILES = /^ort-wasm-simd-threaded\.asyncify\.(mjs|wasm)$/;
+/** The runtime files of onnxruntime-web's two builds the worker imports: the plain WebAssembly one (ort.wasm.min.mjs:
+ * ort-wasm-simd-threaded.*) and the WebGPU one (ort.webgpu.min.mjs: ort-wasm-simd-threaded.asyncify.*). */
+const ORT_FILES = /^ort-wasm-simd-threaded(\.asyncify)?\.(mjs|wasm)$/;
 
 const isolation = {
   'Cross-Origin-Opener-Policy': 'same-origin',
@@ -235,9 +236,12 @@ export default defineConfig({
   publicDir: 'public',
   plugins: [ortRuntime(), examplesIndex(), contentSecurityPolicy(), serviceWorker()],
   resolve: {
-    // the build without the embedded loader: it loads ort-wasm-*.mjs/.wasm from
-    // env.wasm.wasmPaths only, so the 27 MB .wasm is not emitted a second time
-    alias: [{ find: /^onnxruntime-web\/webgpu$/, replacement: join(ORT_DIST, 'ort.webgpu.min.mjs') }],
+    // the builds without the embedded loader: they load ort-wasm-*.mjs/.wasm from
+    // env.wasm.wasmPaths only, so no .wasm is emitted a second time
+    alias: [
+      { find: /^onnxruntime-web\/webgpu$/, replacement: join(ORT_DIST, 'ort.webgpu.min.mjs') },
+      { find: /^onnxruntime-web\/wasm$/, replacement: join(ORT_DIST, 'ort.wasm.min.mjs') },
+    ],
   },
   optimizeDeps: { exclude: ['onnxruntime-web'] },
   worker: { format: 'es' },

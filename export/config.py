@@ -66,6 +66,24 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class DistillConfig:
+    """Progressive distillation of a shipped sampler (export/distill.py): `halvings` stages, each
+    halving the teacher's steps, `iterations` each."""
+    halvings: int = 2
+    iterations: int = 4000               # per stage
+    batch: int = 64
+    lr: float = 5e-5                     # Adam; linear warm-up, then cosine to 0 within each stage
+    warmup: int = 100
+    ema_beta: float = 0.998
+    grad_clip: float = 1.0
+    p_switch: float = 0.2                # problems drawn per window: switch, control, else prediction
+    p_control: float = 0.2
+    switch_min: int = 10                 # switch targets held over the last M frames, M in switch_min..t_pred/2
+    bf16: bool = False                   # bf16 autocast: 1.5x on a CPU with AMX, 7x slower without (AMD EPYC here)
+    ckpt_every: int = 250
+
+
+@dataclass(frozen=True)
 class Preset:
     name: str
     dataset: DatasetConfig
@@ -88,6 +106,8 @@ class Preset:
     # On every 10th H36M test window "end" and "both" give ADE/FDE about 1 % under "off", "end" the
     # highest APD, and "end" costs nothing per step, so the web presets use it (docs/sampling.md)
     rigid: str = "off"
+    # a distilled student (export/distill.py): how it was distilled from its teacher's shipped sampler
+    distill: DistillConfig | None = None
     notes: str = ""
 
 
@@ -160,6 +180,13 @@ _register_continued(
     "h36m-web-3 continued from the shipped model alone (train --init-from public/models/h36m-web.json): "
     "the ONNX file's EMA weights as weights and EMA, a fresh Adam state, lr 1e-4 after the warm-up, "
     "halved at +10k, +14k, +17k and +19k. Needs no folder outside the repository.")
+_register(Preset(
+    name="h36m-web-2step", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
+    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+    distill=DistillConfig(halvings=2, iterations=4000),
+    notes="h36m-web-3 (8 DDIM steps on the signal grid) distilled progressively into 2 steps "
+          "(8 -> 4 -> 2, export/distill.py): the same net, two network calls per prediction."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -64,7 +64,6 @@ export interface ReadyOut {
   reason: string;
   threads: number;
   fromCache: boolean;
-  warmupMs: number;
   loadMs: number;
 }
 

@@ -4,8 +4,7 @@
  * The page never runs the network. One prediction at a time; a new request or
  * a cancel aborts the running one between steps.
  */
-import * as ort from 'onnxruntime-web/webgpu';
-import { ModelError, type OrtNoiseModel, type OrtRuntime, configureWebRuntime, openNoiseModel, probeEnvironment, verifyModelBytes } from '../src/ort';
+import { ModelError, type OrtNoiseModel, type OrtRuntime, chooseBackend, configureWebRuntime, openNoiseModel, probeEnvironment, verifyModelBytes } from '../src/ort';
 import type { Manifest } from '../src/manifest';
 import { type ModelContext, modelContext, predict, warmUpPrediction } from '../src/predict';
 import { samplingConfig } from '../src/sampling';
@@ -14,14 +13,24 @@ import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protoco
 
 declare const self: DedicatedWorkerGlobalScope;
 
-/** onnxruntime-web, handed to src/ort.ts (which owns its settings, sessions and backend choice). */
-const runtime = ort as unknown as OrtRuntime;
+/**
+ * onnxruntime-web, handed to src/ort.ts (which owns its settings, sessions and backend choice). Two builds,
+ * each imported on first use: the plain WebAssembly one (a 14 MB .wasm) for the WASM backend, and the WebGPU one
+ * (its 27 MB .wasm is built with asyncify, which also makes its WASM kernels slower) only when WebGPU is chosen.
+ */
+const runtimes: { wasm?: Promise<OrtRuntime>; webgpu?: Promise<OrtRuntime> } = {};
+function runtimeFor(backend: 'wasm' | 'webgpu'): Promise<OrtRuntime> {
+  if (backend === 'webgpu') return (runtimes.webgpu ??= import('onnxruntime-web/webgpu') as unknown as Promise<OrtRuntime>);
+  return (runtimes.wasm ??= import('onnxruntime-web/wasm') as unknown as Promise<OrtRuntime>);
+}
 
 const CACHE_NAME = 'humanmac-models-v1';
 
 let model: OrtNoiseModel | null = null;
 let ctx: ModelContext | null = null;
 let running: { id: number; ctrl: AbortController } | null = null;
+/** The current model's warm-up (resolved once done; it never rejects). */
+let warming: Promise<void> = Promise.resolve();
 let loadToken = 0;
 
 function post(msg: WorkerOut, transfer: Transferable[] = []): void {
@@ -137,36 +146,50 @@ async function load(msg: LoadMessage): Promise<void> {
   const token = ++loadToken;
   running?.ctrl.abort();
   const t0 = performance.now();
-  configureWebRuntime(runtime, msg.ortBase);
   const manifest = msg.manifest;
   post({ status: 'loading', phase: 'download', loaded: 0, total: manifest.bytes });
   const { bytes, fromCache } = await fetchModel(msg.modelUrl, manifest, token);
   if (token !== loadToken) return;
   const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
   post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
+  const runtime = await runtimeFor(chooseBackend(env).backend === 'webgpu' ? 'webgpu' : 'wasm');
+  configureWebRuntime(runtime, msg.ortBase);
   const m = await openNoiseModel(runtime, bytes, manifest, env);
   const choice = m.backend;
   if (token !== loadToken) {
     await m.release();
     return;
   }
-  post({ status: 'loading', phase: 'warmup', loaded: bytes.byteLength, total: bytes.byteLength });
-  const w0 = performance.now();
-  // a whole prediction at the default batch and steps: the first one a user asks for then runs as fast as
-  // the later ones (one network call at that batch left the first prediction about 2x slower)
   const newCtx = modelContext(manifest);
-  await warmUpPrediction(m, newCtx, msg.warmupBatch);
-  const warmupMs = performance.now() - w0;
+  // one network call at batch 1: a file that loads but does not run as the contract says fails here,
+  // and the previous model keeps working
+  const { L, C } = newCtx;
+  const probe = await m.eps(new Float32Array(L * C), new Int32Array([1]), new Float32Array(L * C), new Float32Array([1]), 1).catch(async (e) => {
+    await m.release();
+    throw new ModelError(`model file ${manifest.onnx} could not run: ${errorText(e)}`);
+  });
+  if (probe.length !== L * C || !probe.every(Number.isFinite)) {
+    await m.release();
+    throw new ModelError(`model file ${manifest.onnx} gives ${probe.length} outputs for one row (expected ${L * C} finite values)`);
+  }
   if (token !== loadToken) {
     await m.release();
     return;
   }
-  // swap only now: a failed load leaves the previous model working
+  // swap now: a failed load leaves the previous model working
   const old = model;
+  const oldWarm = warming;
   model = m;
   ctx = newCtx;
-  if (old) await old.release().catch(() => undefined);
-  post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, warmupMs, loadMs: performance.now() - t0 });
+  // ready as soon as the session runs; the warm-up (a whole prediction at the default batch and steps, so
+  // that the first one a user asks for runs as fast as the later ones; one network call left it about 2x
+  // slower) follows at once, and a prediction asked for meanwhile starts when it is done
+  post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, loadMs: performance.now() - t0 });
+  warming = warmUpPrediction(m, newCtx, msg.warmupBatch).catch(() => undefined);
+  if (old) {
+    await oldWarm;
+    await old.release().catch(() => undefined);
+  }
 }
 
 async function run(msg: PredictMessage): Promise<void> {
@@ -179,6 +202,12 @@ async function run(msg: PredictMessage): Promise<void> {
   const job = { id: msg.id, ctrl };
   running = job;
   const t0 = performance.now();
+  await warming;
+  if (ctrl.signal.aborted) {
+    post({ status: 'cancelled', id: msg.id });
+    if (running === job) running = null;
+    return;
+  }
   const { N, L, C } = ctx;
   const rec = msg.trace ? traceRecorder({ steps: msg.steps, maxSteps: msg.trace.maxSteps, B: msg.samples, L, N, C }) : null;
   try {

@@ -1,0 +1,368 @@
+"""Progressive distillation (Salimans & Ho, ICLR 2022) of a shipped sampler into a student
+that takes half as many network calls per stage, with DCT-completion inside the teacher's steps.
+
+    python -m export.distill --preset h36m-web-2step --teacher public/models/h36m-web.json \
+        --ckpt-dir runs/h36m-web-2step [--minutes 80] [--threads 2]
+
+The teacher is the shipped model at its default sampler (DDIM, eta 0, on the manifest's time grid,
+with its x0 clip). A stage trains a student for S/2 steps on the grid's every other point: one
+student step t -> t'' must land where two teacher steps t -> t' -> t'' land, the teacher's
+DCT-completion at t' included (so the student learns the completed trajectory, not the raw one).
+The target is the x0 that makes a single DDIM step reach the teacher's x_t''
+(x0~ = (x_t'' - s'' / s x_t) / (a'' - s'' / s a)); the loss is the student's x0 error on the
+frames and channels the completion at t'' leaves to the sample (the rest is overwritten there),
+weighted by max(SNR, 1) ("truncated SNR"). The student keeps the eps output of the ONNX contract.
+Each stage starts from the previous stage's student (the first from the teacher) and the next
+stage's teacher is this stage's EMA student.
+
+Problems are drawn as the app poses them: prediction, motion switch (a still target pose over the
+last M frames, the frames between interpolated and free) and part control (a random set of body
+parts following the window's own motion), with the probabilities of the preset's DistillConfig.
+
+Kill it and start it again with the same arguments: it continues from `<ckpt-dir>/last.pt`
+(student, EMA, Adam state, stage, every random stream); the teacher always comes from the repository.
+Writes `<ckpt-dir>/log.jsonl` (loss per 50 iterations; ADE/FDE of the student on every 100th test
+window at each stage's end) and `<ckpt-dir>/stage<k>.pt` (each stage's EMA student).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import platform
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import DistillConfig, Preset, get_preset, preset_names, to_dict
+from .data import GROUPS, TrainSampler, load_protocol
+from .diffusion import TorchDCT, clip_radius, clip_x0, cosine_alpha_bar, pad_observation, time_grid
+from .model import TransLinear, count_parameters
+
+
+def stage_grid(steps: int, grid: str, ab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For a student of `steps` steps: (t, t' (the teacher's intermediate point), t''), one row per
+    student step, increasing. The student's grid must be every other point of the teacher's (true
+    for the signal, linear and quadratic grids, which place k / S of the way)."""
+    seq_s, prev_s = time_grid(steps, len(ab), grid, ab)
+    seq_t, prev_t = time_grid(2 * steps, len(ab), grid, ab)
+    if not (np.array_equal(seq_s, seq_t[1::2]) and np.array_equal(prev_s, prev_t[0::2])):
+        raise ValueError(f"the {steps}-step {grid} grid is not every other point of the {2 * steps}-step one")
+    return seq_s, seq_t[0::2], prev_s
+
+
+def problems(xb: np.ndarray, cfg, dc: DistillConfig, groups: dict, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Known motion and mask [B, N, C] per window, as the app's three modes build them
+    (export.diffusion.completion_inputs), drawn per row: switch with p_switch, control with p_control."""
+    B, N, C = xb.shape
+    H = cfg.t_his
+    known = np.repeat(xb[:, H - 1:H], N, axis=1).astype(np.float64)
+    known[:, :H] = xb[:, :H]
+    mask = np.zeros((B, N, C))
+    mask[:, :H] = 1.0
+    u = rng.uniform(size=B)
+    parts = sorted(groups)
+    for b in range(B):
+        if u[b] < dc.p_switch:
+            M = int(rng.integers(dc.switch_min, cfg.t_pred // 2 + 1))
+            pose = xb[b, N - M]                                    # a still target pose
+            gap = N - M - H
+            w = (np.arange(1, gap + 1) / (gap + 1))[:, None]
+            known[b, H:N - M] = xb[b, H - 1] * (1 - w) + pose * w
+            known[b, N - M:] = pose
+            mask[b, N - M:] = 1.0
+        elif u[b] < dc.p_switch + dc.p_control:
+            chosen = [p for p in parts if rng.uniform() < 0.4] or [parts[int(rng.integers(len(parts)))]]
+            for p in chosen:
+                for j in groups[p]:
+                    known[b, :, 3 * j:3 * j + 3] = xb[b, :, 3 * j:3 * j + 3]
+                    mask[b, :, 3 * j:3 * j + 3] = 1.0
+    return known, mask
+
+
+class Stepper:
+    """DDIM (eta 0) steps with per-row timesteps, the x0 clip and DCT-completion, as
+    export.diffusion.sample_ddim takes them (one row of a batch may sit at any step)."""
+
+    def __init__(self, ab: np.ndarray, dct: TorchDCT, radius: torch.Tensor | None):
+        self.ab = torch.tensor(ab, dtype=torch.float64)
+        self.dct, self.radius = dct, radius
+
+    def coef(self, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        ab = self.ab[t].float()[:, None, None]
+        return ab.sqrt(), (1 - ab).sqrt()
+
+    def x0(self, x: torch.Tensor, eps: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        a, s = self.coef(t)
+        return (x - s * eps) / a
+
+    def step(self, x: torch.Tensor, eps: torch.Tensor, t: torch.Tensor, tp: torch.Tensor) -> torch.Tensor:
+        a, s = self.coef(t)
+        x0 = (x - s * eps) / a
+        if self.radius is not None:
+            x0 = clip_x0(x0, self.radius, self.dct.dct_L, self.dct.idct_L)
+            eps = (x - a * x0) / s
+        ap, sp = self.coef(tp)
+        return ap * x0 + sp * eps
+
+    def complete(self, y: torch.Tensor, y_known: torch.Tensor, mask: torch.Tensor, tp: torch.Tensor,
+                 z: torch.Tensor) -> torch.Tensor:
+        ap, sp = self.coef(tp)
+        known = self.dct.inverse(ap * y_known + sp * z)
+        return self.dct.forward(mask * known + (1 - mask) * self.dct.inverse(y))
+
+
+def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, z) -> torch.Tensor:
+    """The x0 whose single DDIM step t -> t'' lands on the teacher's two steps t -> t' -> t''
+    (completion at t' with noise z)."""
+    with torch.no_grad():
+        xm = st.step(x, teacher(x, t, cond, cm), t, tm)
+        xm = st.complete(xm, y_known, mask, tm, z)
+        x2 = st.step(xm, teacher(xm, tm, cond, cm), tm, t2)
+        a, s = st.coef(t)
+        a2, s2 = st.coef(t2)
+        return (x2 - (s2 / s) * x) / (a2 - (s2 / s) * a)
+
+
+def lr_at(it: int, dc: DistillConfig) -> float:
+    """Linear warm-up, then cosine decay to 0 over the stage."""
+    if it < dc.warmup:
+        return dc.lr * (it + 1) / dc.warmup
+    return dc.lr * 0.5 * (1 + math.cos(math.pi * (it - dc.warmup) / max(1, dc.iterations - dc.warmup)))
+
+
+def curve_point(net, preset: Preset, proto, steps: int, radius) -> dict:
+    from .predict import predict_windows
+    cfg = preset.dataset
+    sub = proto.subset(100)
+    net.eval()
+    samples = predict_windows(net, preset, sub.windows[:, :cfg.t_his], 10, steps, seed=1, grid=preset.default_grid,
+                              clip_radius=None if radius is None else radius.numpy())
+    fut = samples[:, :, cfg.t_his:]
+    dist = np.linalg.norm(fut - sub.windows[:, None, cfg.t_his:], axis=3)
+    return {"ADE": float(dist.mean(2).min(1).mean()), "FDE": float(dist[:, :, -1].min(1).mean()),
+            "windows": len(sub.windows), "K": 10, "steps": steps}
+
+
+def record(ck: Path) -> dict:
+    """The training record of a finished distillation (`<ckpt-dir>`): its config, iterations, wall clock,
+    loss curve (every 10th logged point) and the stage-end ADE/FDE points, for the student's manifest."""
+    cfg = json.loads((ck / "config.json").read_text())
+    rows = [json.loads(l) for l in (ck / "log.jsonl").read_text().splitlines() if l.strip()]
+    losses = [r for r in rows if "loss" in r]
+    dc = cfg["preset"]["distill"]
+    per = dc["iterations"]
+    st = torch.load(ck / "student.pt", weights_only=False)
+    return {"preset": cfg["preset"]["name"], "distilled_from": cfg["teacher"], "chain": cfg["chain"],
+            "iterations": st["it"], "iterations_per_stage": per, "wall_clock_hours": round(st["wall"] / 3600, 3),
+            "hardware": f"{cfg['host']}, {cfg['threads']} CPU threads", "threads": cfg["threads"], "config": dc,
+            "loss_curve": [[(r["stage"] - 1) * per + r["it"], round(r["loss"], 5)] for r in losses[::10]],
+            "stage_curve": [{k: r[k] for k in ("stage", "steps", "ADE", "FDE", "windows", "K")} for r in rows
+                            if r.get("kind") == "curve"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--preset", required=True, help=f"a student preset (with distill settings): {', '.join(preset_names())}")
+    ap.add_argument("--teacher", required=True, help="the teacher's shipped manifest (public/models/<id>.json)")
+    ap.add_argument("--ckpt-dir", required=True)
+    ap.add_argument("--data", default=None, help="folder with the data files (else $HUMANMAC_DATA)")
+    ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (0 = no limit)")
+    ap.add_argument("--iterations", type=int, default=0, help="override the iterations per stage")
+    ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stop-after", type=int, default=0, help="stop after this many iterations in this invocation (tests)")
+    ap.add_argument("--no-curve", action="store_true", help="skip the stage-end ADE/FDE point (tests)")
+    args = ap.parse_args(argv)
+    try:
+        preset = get_preset(args.preset)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    dc = preset.distill
+    if dc is None:
+        print(f"error: {preset.name} has no distill settings", file=sys.stderr)
+        return 2
+    if args.iterations:
+        import dataclasses
+        dc = dataclasses.replace(dc, iterations=args.iterations)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    from .onnx_export import torch_from_onnx
+    from .fp32 import fp16_path
+    man_path = Path(args.teacher)
+    man = json.loads(man_path.read_text())
+    if man.get("dataset") != preset.dataset.name:
+        print(f"error: {man_path} is a {man.get('dataset')} model; {preset.name} is {preset.dataset.name}", file=sys.stderr)
+        return 2
+    onnx_path = man_path.parent / man["onnx"]
+    if not onnx_path.is_file():
+        onnx_path = fp16_path(onnx_path)
+    cfg = preset.dataset
+    teacher_steps = int(man["default_steps"])
+    chain = [teacher_steps // 2 ** k for k in range(dc.halvings + 1)]
+    if teacher_steps % 2 ** dc.halvings:
+        print(f"error: {teacher_steps} steps cannot be halved {dc.halvings} times", file=sys.stderr)
+        return 2
+    if chain[-1] != preset.default_steps:
+        print(f"error: {teacher_steps} steps halved {dc.halvings} times is {chain[-1]}, "
+              f"but {preset.name} samples with {preset.default_steps}", file=sys.stderr)
+        return 2
+    if man.get("default_grid") != preset.default_grid:
+        print(f"error: the teacher samples on the {man.get('default_grid')} grid, {preset.name} on {preset.default_grid}",
+              file=sys.stderr)
+        return 2
+    ab_np = cosine_alpha_bar(preset.noise_steps)
+    grids = [stage_grid(c // 2, preset.default_grid, ab_np) for c in chain[:-1]]
+
+    ck = Path(args.ckpt_dir)
+    ck.mkdir(parents=True, exist_ok=True)
+    train, proto = load_protocol(cfg, args.data)
+    sampler = TrainSampler(train, cfg.n_frames, seed=args.seed)
+    prob_rng = np.random.default_rng([args.seed, 2])
+    g = torch.Generator().manual_seed(args.seed)
+    torch.manual_seed(args.seed)                             # the student's dropout
+    shipped = torch_from_onnx(onnx_path, preset)
+    student = copy.deepcopy(shipped).train()
+    ema = copy.deepcopy(shipped).requires_grad_(False)
+    teacher = copy.deepcopy(shipped).eval().requires_grad_(False)
+    stage, it, wall = 0, 0, 0.0
+    opt = torch.optim.Adam(student.parameters(), lr=dc.lr)
+    state_path = ck / "last.pt"
+    if state_path.exists():
+        s = torch.load(state_path, weights_only=False)
+        if s.get("teacher_sha256") != man.get("sha256"):
+            print(f"error: {state_path} distils another teacher ({s.get('teacher_sha256')}); start a new --ckpt-dir",
+                  file=sys.stderr)
+            return 2
+        stage, it, wall = s["stage"], s["it"], s["wall"]
+        student.load_state_dict(s["student"]); ema.load_state_dict(s["ema"]); teacher.load_state_dict(s["teacher"])
+        opt.load_state_dict(s["opt"])
+        sampler.rng.bit_generator.state = s["np_rng"]
+        prob_rng.bit_generator.state = s["prob_rng"]
+        g.set_state(s["torch_rng"])
+        if "cpu_rng" in s:
+            torch.set_rng_state(s["cpu_rng"])
+        print(f"resumed from {state_path}: stage {stage + 1}/{len(grids)}, iteration {it}", flush=True)
+    else:
+        (ck / "config.json").write_text(json.dumps({
+            "preset": to_dict(preset), "teacher": {"manifest": str(man_path), "sha256": man.get("sha256"),
+                                                   "steps": teacher_steps, "grid": man.get("default_grid")},
+            "chain": chain, "params": count_parameters(student), "seed": args.seed,
+            "host": platform.processor() or platform.machine(), "threads": torch.get_num_threads()}, indent=1))
+    dct = TorchDCT(cfg.n_frames, cfg.n_pre)
+    radius = None
+    if man.get("x0_clip") is not None:
+        radius = torch.tensor(clip_radius(man["parents"], man["bone_lengths"], float(man["x0_clip"])), dtype=torch.float32)
+    st = Stepper(ab_np, dct, radius)
+    groups = GROUPS[cfg.name]
+    log = open(ck / "log.jsonl", "a")
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
+    t_start = time.time()
+    amp = torch.autocast("cpu", dtype=torch.bfloat16, enabled=dc.bf16)
+
+    def save():
+        tmp = ck / "last.pt.tmp"
+        torch.save({"stage": stage, "it": it, "wall": wall, "student": student.state_dict(), "ema": ema.state_dict(),
+                    "teacher": teacher.state_dict(), "opt": opt.state_dict(), "np_rng": sampler.rng.bit_generator.state,
+                    "prob_rng": prob_rng.bit_generator.state, "torch_rng": g.get_state(),
+                    "cpu_rng": torch.get_rng_state(), "teacher_sha256": man.get("sha256"), "preset": preset.name}, tmp)
+        os.replace(tmp, state_path)
+
+    t_last, it_last, losses = time.time(), it, []
+    done_here = 0
+    while stage < len(grids) and not stop["now"]:
+        seq, mid, prev = (torch.tensor(a) for a in grids[stage])
+        S = len(seq)
+        while it < dc.iterations:
+            if (stop["now"] or (args.minutes and time.time() - t_start > args.minutes * 60)
+                    or (args.stop_after and done_here >= args.stop_after)):
+                stop["now"] = True
+                break
+            for pg in opt.param_groups:
+                pg["lr"] = lr_at(it, dc)
+            xb = sampler.batch(dc.batch)
+            B = xb.shape[0]
+            known, mask = problems(xb, cfg, dc, groups, prob_rng)
+            y0 = dct.forward(torch.from_numpy(xb))
+            y_known = dct.forward(torch.tensor(known, dtype=torch.float32))
+            mask_t = torch.tensor(mask, dtype=torch.float32)
+            cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
+            cm = torch.ones(B)
+            j = torch.randint(0, S, (B,), generator=g)
+            t, tm, t2 = seq[j], mid[j], prev[j]
+            noise = torch.randn(y0.shape, generator=g)
+            z0 = torch.randn(y0.shape, generator=g)
+            z1 = torch.randn(y0.shape, generator=g)
+            a, s = st.coef(t)
+            x = st.complete(a * y0 + s * noise, y_known, mask_t, t, z0)
+            top = (j == S - 1)[:, None, None]
+            x = torch.where(top, noise, x)                   # the sampler starts from pure noise, uncompleted
+            target = teacher_target(teacher, st, x, t, tm, t2, cond, cm, y_known, mask_t, z1)
+            with amp:
+                eps = student(x, t, cond, cm)
+            x0 = st.x0(x, eps.float(), t)
+            err = dct.inverse(x0 - target) * (1 - mask_t)     # what the completion at t'' leaves to the sample
+            snr = (a ** 2 / s ** 2).clamp_min(1.0)
+            loss = (snr * err.pow(2)).sum() / (1 - mask_t).sum().clamp_min(1.0)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(student.parameters(), dc.grad_clip)
+            opt.step()
+            with torch.no_grad():
+                for pe, p in zip(ema.parameters(), student.parameters()):
+                    pe.mul_(dc.ema_beta).add_(p, alpha=1 - dc.ema_beta)
+            it += 1
+            done_here += 1
+            losses.append(loss.item())
+            if it % 50 == 0:
+                now = time.time()
+                ips = (it - it_last) / max(now - t_last, 1e-9)
+                wall += now - t_last
+                t_last, it_last = now, it
+                rec = {"stage": stage + 1, "steps": S, "it": it, "loss": float(np.mean(losses)), "lr": lr_at(it - 1, dc),
+                       "it_s": round(ips, 3), "wall_h": round(wall / 3600, 4)}
+                losses = []
+                log.write(json.dumps(rec) + "\n"); log.flush()
+                print(f"stage {stage + 1}/{len(grids)} ({2 * S} -> {S} steps) it {it}/{dc.iterations} "
+                      f"loss {rec['loss']:.5f} lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
+            if it % dc.ckpt_every == 0:
+                save()
+        if stop["now"]:
+            break
+        torch.save({"ema": ema.state_dict(), "steps": S, "stage": stage + 1}, ck / f"stage{stage + 1}.pt")
+        if not args.no_curve:
+            t0 = time.time()
+            pt = curve_point(ema, preset, proto, S, radius)
+            pt.update(stage=stage + 1, it=it, kind="curve", eval_s=round(time.time() - t0, 1))
+            log.write(json.dumps(pt) + "\n"); log.flush()
+            print(f"stage {stage + 1}: {S} steps, ADE {pt['ADE']:.4f} FDE {pt['FDE']:.4f}", flush=True)
+            t_last = time.time()
+        # the next stage: this stage's EMA student teaches, and the student starts from it
+        teacher.load_state_dict(ema.state_dict())
+        student.load_state_dict(ema.state_dict())
+        opt = torch.optim.Adam(student.parameters(), lr=dc.lr)
+        stage, it = stage + 1, 0
+        it_last = 0
+        save()
+    wall += time.time() - t_last
+    save()
+    done = stage >= len(grids)
+    if done:
+        torch.save({"ema": ema.state_dict(), "it": dc.iterations * dc.halvings, "wall": wall, "preset": preset.name}, ck / "student.pt")
+    print(f"{'finished' if done else 'stopped'}: stage {min(stage + 1, len(grids))}/{len(grids)}, "
+          f"iteration {it}; checkpoint {state_path}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

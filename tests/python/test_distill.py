@@ -1,0 +1,134 @@
+"""Progressive distillation (export/distill.py): the student's grid, the target of two teacher steps with
+DCT-completion between them, the problems drawn as the app poses them, and a resumable run on synthetic data."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from export.config import H36M, DistillConfig, get_preset
+from export.diffusion import TorchDCT, cosine_alpha_bar, time_grid
+from export.distill import Stepper, main as distill_main, problems, record, stage_grid, teacher_target
+from export.data import GROUPS
+
+ROOT = Path(__file__).resolve().parents[2]
+AB = cosine_alpha_bar(1000)
+
+
+def test_the_students_grid_is_every_other_point_of_the_teachers():
+    seq, mid, prev = stage_grid(4, "signal", AB)
+    t8, p8 = time_grid(8, 1000, "signal", AB)
+    assert seq.tolist() == [452, 658, 831, 991] and prev.tolist() == [0, 452, 658, 831]
+    assert mid.tolist() == t8[0::2].tolist() == [313, 562, 747, 912]
+    assert stage_grid(1, "signal", AB)[0].tolist() == [991]
+    with pytest.raises(ValueError, match="not every other point"):
+        stage_grid(4, "uniform", AB)                 # the reference's grid starts at 1000/S + 1: no nesting
+
+
+class PointMass(torch.nn.Module):
+    """The exact eps predictor of data that is a single spectrum y*: x0 is y* from any x_t."""
+
+    def __init__(self, y, ab):
+        super().__init__()
+        self.y, self.ab = y, torch.tensor(ab, dtype=torch.float32)
+
+    def forward(self, x, t, cond, cm):
+        a = self.ab[t].sqrt()[:, None, None]
+        return (x - a * self.y) / (1 - a ** 2).sqrt()
+
+
+def test_two_exact_teacher_steps_give_the_data_as_target_with_completion_between():
+    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
+    g = torch.Generator().manual_seed(0)
+    B, L, C = 6, H36M.n_pre, H36M.channels
+    y = torch.randn(1, L, C, generator=g)
+    st = Stepper(AB, dct, None)
+    seq, mid, prev = (torch.tensor(a) for a in stage_grid(2, "signal", AB))
+    j = torch.tensor([0, 1, 0, 1, 1, 0])
+    x = torch.randn(B, L, C, generator=g)
+    mask = torch.zeros(B, H36M.n_frames, C)
+    mask[:, :H36M.t_his] = 1.0
+    y_known = dct.forward(torch.randn(B, H36M.n_frames, C, generator=g))
+    z = torch.randn(B, L, C, generator=g)
+    net = PointMass(y, AB)
+    cond, cm = torch.zeros(B, L, C), torch.ones(B)
+    # without completion, two exact DDIM steps stay on one line: the target is the data itself
+    free = teacher_target(net, st, x, seq[j], mid[j], prev[j], cond, cm, y_known, torch.zeros_like(mask), z)
+    np.testing.assert_allclose(free.numpy(), y.expand(B, L, C).numpy(), atol=2e-4)
+    # with the completion at t' (other known motion, other noise), one DDIM step to the target's x0 lands
+    # where the teacher's two steps land
+    target = teacher_target(net, st, x, seq[j], mid[j], prev[j], cond, cm, y_known, mask, z)
+    assert (target - y).abs().max() > 1e-2
+    a, s = st.coef(seq[j])
+    a2, s2 = st.coef(prev[j])
+    one = a2 * target + s2 * (x - a * target) / s
+    xm = st.complete(st.step(x, PointMass(y, AB)(x, seq[j], None, None), seq[j], mid[j]), y_known, mask, mid[j], z)
+    two = st.step(xm, PointMass(y, AB)(xm, mid[j], None, None), mid[j], prev[j])
+    np.testing.assert_allclose(one.numpy(), two.numpy(), atol=2e-4)
+
+
+def test_problems_are_drawn_as_the_app_poses_them():
+    rng = np.random.default_rng(0)
+    B, N, C, H = 40, H36M.n_frames, H36M.channels, H36M.t_his
+    xb = rng.normal(size=(B, N, C)).astype(np.float32)
+    groups = GROUPS["h36m"]
+    known, mask = problems(xb, H36M, DistillConfig(p_switch=0, p_control=0), groups, rng)
+    assert (mask[:, :H] == 1).all() and (mask[:, H:] == 0).all()
+    np.testing.assert_allclose(known[:, H:], np.repeat(xb[:, H - 1:H], N - H, 1), atol=1e-6)
+    known, mask = problems(xb, H36M, DistillConfig(p_switch=1, p_control=0), groups, rng)
+    for b in range(B):
+        M = int(mask[b, H:, 0].sum())
+        assert 10 <= M <= H36M.t_pred // 2 and (mask[b, N - M:] == 1).all() and (mask[b, H:N - M] == 0).all()
+        np.testing.assert_allclose(known[b, N - M:], np.repeat(xb[b, N - M][None], M, 0), atol=1e-6)
+    known, mask = problems(xb, H36M, DistillConfig(p_switch=0, p_control=1), groups, rng)
+    for b in range(B):
+        held = [p for p, js in groups.items() if (mask[b, :, 3 * js[0]] == 1).all()]
+        assert held, "a control problem holds at least one part"
+        for p in held:
+            ch = [3 * j + k for j in groups[p] for k in range(3)]
+            np.testing.assert_allclose(known[b][:, ch], xb[b][:, ch], atol=1e-6)
+        free = [3 * j for p, js in groups.items() if p not in held for j in js]
+        assert (mask[b, H:][:, free] == 0).all()
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    from tests.python.test_train_dist import synthetic_h36m
+    return synthetic_h36m(tmp_path_factory.mktemp("data"))
+
+
+def _run(args):
+    return distill_main(["--preset", "h36m-web-2step", "--teacher", str(ROOT / "public/models/h36m-web.json"),
+                         "--threads", "1", "--iterations", "3", "--no-curve", *args])
+
+
+def test_a_stopped_distillation_resumes_to_the_same_student(tmp_path, synthetic):
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(whole)]) == 0
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split), "--stop-after", "4"]) == 0
+    st = torch.load(split / "last.pt", weights_only=False)
+    assert (st["stage"], st["it"]) == (1, 1) and not (split / "student.pt").exists()   # inside the second stage
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split)]) == 0
+    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
+    b = torch.load(split / "student.pt", weights_only=False)["ema"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # the student moved away from the teacher it started from, and the record describes the run
+    from export.onnx_export import torch_from_onnx
+    t = torch_from_onnx(ROOT / "public/models/h36m-web.fp16.onnx", get_preset("h36m-web-2step")).state_dict()
+    assert any(not torch.equal(a[k], t[k]) for k in a)
+    rec = record(whole)
+    assert rec["chain"] == [8, 4, 2] and rec["iterations"] == 6 and rec["distilled_from"]["steps"] == 8
+
+
+def test_a_student_preset_must_match_its_teachers_sampler(tmp_path, synthetic, capsys):
+    man = json.loads((ROOT / "public/models/h36m-web.json").read_text())
+    bad = tmp_path / "teacher.json"
+    bad.write_text(json.dumps({**man, "default_steps": 10}))
+    (tmp_path / man["onnx"].replace(".onnx", ".fp16.onnx")).symlink_to(ROOT / "public/models/h36m-web.fp16.onnx")
+    assert distill_main(["--preset", "h36m-web-2step", "--teacher", str(bad), "--data", str(synthetic),
+                         "--ckpt-dir", str(tmp_path / "run")]) == 2
+    assert "10 steps cannot be halved 2 times" in capsys.readouterr().err
