@@ -1,6 +1,6 @@
 /**
  * npm run bench [-- --model public/models/<id>.json] [--configs 10x100,10x20] [--observation example|synthetic]
- *                  [--no-browser] [--no-python] [--no-app] [--app-reps 5] [--app-settle 2000]
+ *                  [--student public/models/<id>.json] [--no-browser] [--no-python] [--no-app] [--app-reps 5] [--app-settle 2000]
  *
  * Times whole predictions (one window, K samples, DDIM) in: the Python reference
  * sampler (PyTorch), Node with onnxruntime-web WASM at 1 and 2 threads, Node with
@@ -9,7 +9,9 @@
  * outside the network. Then the in-app rows (bench/app.ts): the built app in headless
  * Chromium, click on Predict to the samples drawn, at the app's defaults, with the
  * ratio to the sampler-only Chromium row of the same configuration. Every run predicts
- * from the app's first example clip unless --observation synthetic. Not a test:
+ * from the app's first example clip unless --observation synthetic. --student adds a distilled
+ * student's rows at its own default (K = 10, its steps and grid) in every runtime but PyTorch, with
+ * their ratio to the PyTorch reference (the main model at DDIM 100) and to the teacher's default row. Not a test:
  * numbers depend on the machine and its load.
  */
 import { spawnSync } from 'node:child_process';
@@ -28,17 +30,17 @@ const observation = opt('observation') === 'synthetic' ? 'synthetic' : 'example'
 const rows: BenchRow[] = [];
 const inApp: AppRow[] = [];
 
-function collect(cmd: string, argv: string[], label: string): void {
+function collect(cmd: string, argv: string[], label: string, model?: string): void {
   process.stderr.write(`bench: ${label} ...\n`);
   const r = spawnSync(cmd, argv, { cwd: ROOT, encoding: 'utf8', maxBuffer: 1 << 26 });
   if (r.status !== 0) {
     process.stderr.write(`bench: ${label} failed: ${(r.stderr || r.stdout || '').trim().split('\n').slice(-3).join(' | ')}\n`);
     return;
   }
-  for (const line of r.stdout.split('\n')) if (line.startsWith('{')) rows.push(JSON.parse(line));
+  for (const line of r.stdout.split('\n')) if (line.startsWith('{')) rows.push({ ...JSON.parse(line), ...(model ? { model } : {}) });
 }
 
-async function browser(): Promise<void> {
+async function browser(manPath: string, configs: string, model?: string): Promise<void> {
   const { createServer } = await import('vite');
   const { chromium } = await import('playwright-core');
   const server = await createServer({ configFile: join(ROOT, 'bench', 'vite.bench.config.ts'), server: { port: 0 } });
@@ -61,7 +63,7 @@ async function browser(): Promise<void> {
       const res = await page.evaluate(() => window.__bench!);
       if (res.error) process.stderr.write(`bench: chromium failed: ${res.error}\n`);
       if (!res.isolated) process.stderr.write('bench: warning: page not cross-origin isolated (threads unavailable)\n');
-      rows.push(...res.rows);
+      rows.push(...res.rows.map((r) => (model ? { ...r, model } : r)));
       await page.close();
     }
   } finally {
@@ -92,6 +94,19 @@ function table(): void {
   }
 }
 
+/** The student's rows at its default against the reference (the main model at DDIM 100, PyTorch) and the teacher's default. */
+function studentTable(student: string, studentKey: string, teacherKey: string): void {
+  const refRow = rows.find((r) => r.runtime.startsWith('python') && !r.model && rowKey(r) === '10x100');
+  console.log(`\nstudent ${student} (${studentKey}) against the teacher's default (${teacherKey}) and the reference (PyTorch, DDIM 100${refRow ? `: ${refRow.total_ms.toFixed(0)} ms` : ', not measured'}), ms (ratio to the reference; student / teacher)`);
+  for (const rt of [...new Set(rows.filter((r) => r.model === student).map((r) => r.runtime))]) {
+    const s = rows.find((r) => r.runtime === rt && r.model === student);
+    const t = rows.find((r) => r.runtime === rt && !r.model && rowKey(r) === teacherKey);
+    if (!s) continue;
+    const vs = (x: BenchRow | undefined) => (x && refRow ? ` (${(x.total_ms / refRow.total_ms).toFixed(3)}x)` : '');
+    console.log(`${rt.padStart(22)}  student ${s.total_ms.toFixed(0).padStart(5)} ms${vs(s)}  teacher ${t ? t.total_ms.toFixed(0).padStart(5) + ' ms' : '    -'}${vs(t)}${t ? `  ${(s.total_ms / t.total_ms).toFixed(2)}` : ''}`);
+  }
+}
+
 /** The in-app rows beside the sampler-only Chromium rows of the same configuration. */
 function appTable(): void {
   if (!inApp.length) return;
@@ -116,7 +131,17 @@ async function main() {
   }
   const tsx = join(ROOT, 'node_modules', '.bin', 'tsx');
   for (const [rt, th] of [['web', '1'], ['web', '2'], ['node', '2']]) collect(tsx, [join('bench', 'node-run.ts'), rt, th, manPath, configs, observation], `node ${rt} ${th} thread(s)`);
-  if (!flag('no-browser')) await browser();
+  if (!flag('no-browser')) await browser(manPath, configs);
+  const studentPath = opt('student');
+  let student: { id: string; key: string; teacherKey: string } | null = null;
+  if (studentPath) {
+    const sm = JSON.parse(readFileSync(resolve(studentPath), 'utf8')) as { id: string; default_steps: number; default_grid?: string };
+    const tm = JSON.parse(readFileSync(manPath, 'utf8')) as { default_steps: number; default_grid?: string };
+    const grid = (g?: string) => (g && g !== 'uniform' ? g.slice(0, 3) : '');
+    student = { id: sm.id, key: `10x${sm.default_steps}${grid(sm.default_grid)}`, teacherKey: `10x${tm.default_steps}${grid(tm.default_grid)}` };
+    for (const [rt, th] of [['web', '1'], ['web', '2'], ['node', '2']]) collect(tsx, [join('bench', 'node-run.ts'), rt, th, resolve(studentPath), student.key, observation], `student: node ${rt} ${th} thread(s)`, sm.id);
+    if (!flag('no-browser')) await browser(resolve(studentPath), student.key, sm.id);
+  }
   if (!flag('no-app') && !flag('no-browser')) {
     process.stderr.write('bench: the built app in Chromium (vite build + preview) ...\n');
     try {
@@ -126,6 +151,7 @@ async function main() {
     }
   }
   table();
+  if (student) studentTable(student.id, student.key, student.teacherKey);
   appTable();
 }
 

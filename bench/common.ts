@@ -17,6 +17,8 @@ export interface BenchRow {
   per_step_ms: number;
   net_ms: number;
   outside_share: number;
+  /** The model of the row when it is not the run's main one (`npm run bench -- --student`). */
+  model?: string;
 }
 
 /** A benchmarked sampling config (one window, predict mode): K samples, steps, sampler, grid (default uniform). */
@@ -31,13 +33,13 @@ for (const steps of [20, 10, 5]) CONFIGS.push({ samples: 10, steps, sampler: 'dp
 for (const steps of [20, 15, 12, 10, 8]) CONFIGS.push({ samples: 10, steps, sampler: 'ddim', grid: 'linear' });
 CONFIGS.push({ samples: 10, steps: 10, sampler: 'dpmpp', grid: 'linear' });
 // the signal grid (even in sqrt(alpha_bar)), denser at high noise
-for (const steps of [8, 6, 5, 4]) CONFIGS.push({ samples: 10, steps, sampler: 'ddim', grid: 'signal' });
+for (const steps of [8, 6, 5, 4, 2, 1]) CONFIGS.push({ samples: 10, steps, sampler: 'ddim', grid: 'signal' });
 
 export const configKey = (c: BenchConfig) =>
   `${c.samples}x${c.steps}${c.sampler === 'ddim' ? '' : c.sampler}${c.grid && c.grid !== 'uniform' ? c.grid.slice(0, 3) : ''}`;
 
 /** The config key of a result row (rows name K as the Python reference prints it). */
-export const rowKey = (r: BenchRow) => configKey({ ...r, samples: r.K });
+export const rowKey = (r: BenchRow) => (r.model ? `${r.model} ` : '') + configKey({ ...r, samples: r.K });
 
 /** `--configs 10x100,10x5dpmpp`: a subset by key (empty: all). */
 export function selectConfigs(only: string | null | undefined): BenchConfig[] {

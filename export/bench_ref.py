@@ -24,7 +24,7 @@ CONFIGS = ([(K, s, "ddim", "uniform") for K in (1, 10, 50) for s in (100, 20, 10
            + [(10, 50, "ddim", "uniform"), (10, 5, "ddim", "uniform")]
            + [(10, s, "dpmpp", "uniform") for s in (20, 10, 5)]
            + [(10, s, "ddim", "linear") for s in (20, 15, 12, 10, 8)] + [(10, 10, "dpmpp", "linear")]
-           + [(10, s, "ddim", "signal") for s in (8, 6, 5, 4)])
+           + [(10, s, "ddim", "signal") for s in (8, 6, 5, 4, 2, 1)])
 
 
 def key(K: int, steps: int, sampler: str, grid: str = "uniform") -> str:

@@ -3,21 +3,30 @@
  * file's size (`bytes`) and its ADE against a reference model (the index's
  * default, or for another dataset the first model listed for it), on the
  * manifests' measured metric rows. Two rows compare only when they were
- * measured the same way (sampler, grid, steps, samples, windows, every,
- * pipeline, x0 clip); the row at the model's own default settings is
- * preferred, then the app's pipeline ('ts'), then the most windows. Nothing
+ * measured on the same windows the same way (samples, windows, every, first,
+ * pipeline); first choice, each model at its own default settings (sampler,
+ * grid, steps, x0 clip, rigid: what a user of each gets, so a distilled
+ * student at 2 steps compares with its teacher at 8), else the same settings
+ * for both; then the app's pipeline ('ts'), then the most windows. Nothing
  * here is hard-coded per model.
  */
 import type { Manifest, MetricRow } from './manifest';
 
-const PROTOCOL = ['sampler', 'grid', 'steps', 'samples', 'windows', 'every', 'pipeline', 'x0_clip'] as const;
+const PROTOCOL = ['samples', 'windows', 'every', 'first', 'pipeline'] as const;
+const SETTINGS = ['sampler', 'grid', 'steps', 'x0_clip', 'rigid'] as const;
+const ABSENT: Record<string, string> = { grid: 'uniform', pipeline: 'python', rigid: 'off', first: '0' };
 
-function protocolKey(r: MetricRow): string {
-  return PROTOCOL.map((k) => {
+function keyOf(r: MetricRow, keys: readonly string[]): string {
+  return keys.map((k) => {
     const v = r[k];
-    if (v === undefined || v === null) return k === 'grid' ? 'uniform' : k === 'pipeline' ? 'python' : '-';
-    return String(v);
+    return v === undefined || v === null ? ABSENT[k] ?? '-' : String(v);
   }).join('|');
+}
+
+/** The row's settings are the manifest's own defaults. */
+function atDefaults(m: Manifest, r: MetricRow): boolean {
+  const d = { sampler: m.default_sampler, grid: m.default_grid, steps: m.default_steps, x0_clip: m.x0_clip, rigid: m.rigid } as unknown as MetricRow;
+  return keyOf(r, SETTINGS) === keyOf(d, SETTINGS);
 }
 
 export interface AdeComparison {
@@ -26,19 +35,29 @@ export interface AdeComparison {
   /** ade / refAde - 1. */
   delta: number;
   row: MetricRow;
+  refRow: MetricRow;
 }
 
-/** The ADE of `m` and of `ref` on the same protocol, or null when no row of one matches a row of the other. */
+/** The ADE of `m` and of `ref` on the same windows and protocol, or null when no row of one matches a row of the other. */
 export function compareAde(m: Manifest, ref: Manifest): AdeComparison | null {
-  const refRows = new Map<string, MetricRow>();
-  for (const r of ref.metrics ?? []) if (Number.isFinite(r.ADE) && r.ADE > 0) refRows.set(protocolKey(r), r);
-  const atDefaults = (r: MetricRow) => r.steps === m.default_steps && r.sampler === m.default_sampler && (r.grid ?? 'uniform') === (m.default_grid ?? 'uniform');
-  const rows = (m.metrics ?? []).filter((r) => Number.isFinite(r.ADE) && refRows.has(protocolKey(r)));
-  if (!rows.length) return null;
-  rows.sort((a, b) => Number(atDefaults(b)) - Number(atDefaults(a)) || Number(b.pipeline === 'ts') - Number(a.pipeline === 'ts') || b.windows - a.windows);
-  const row = rows[0];
-  const refAde = refRows.get(protocolKey(row))!.ADE;
-  return { ade: row.ADE, refAde, delta: row.ADE / refAde - 1, row };
+  const ok = (r: MetricRow) => Number.isFinite(r.ADE) && r.ADE > 0;
+  const refAtDefaults = new Map<string, MetricRow>();
+  const refSame = new Map<string, MetricRow>();
+  for (const r of (ref.metrics ?? []).filter(ok)) {
+    if (atDefaults(ref, r)) refAtDefaults.set(keyOf(r, PROTOCOL), r);
+    refSame.set(keyOf(r, [...PROTOCOL, ...SETTINGS]), r);
+  }
+  const pairs: { row: MetricRow; refRow: MetricRow; rank: number }[] = [];
+  for (const r of (m.metrics ?? []).filter(ok)) {
+    const both = atDefaults(m, r) ? refAtDefaults.get(keyOf(r, PROTOCOL)) : undefined;
+    if (both) pairs.push({ row: r, refRow: both, rank: 0 });
+    const same = refSame.get(keyOf(r, [...PROTOCOL, ...SETTINGS]));
+    if (same) pairs.push({ row: r, refRow: same, rank: 1 });
+  }
+  if (!pairs.length) return null;
+  pairs.sort((a, b) => a.rank - b.rank || Number(atDefaults(m, b.row)) - Number(atDefaults(m, a.row)) || Number(b.row.pipeline === 'ts') - Number(a.row.pipeline === 'ts') || b.row.windows - a.row.windows);
+  const { row, refRow } = pairs[0];
+  return { ade: row.ADE, refAde: refRow.ADE, delta: row.ADE / refRow.ADE - 1, row, refRow };
 }
 
 /** "8.2 MB" (decimal megabytes). */

@@ -17,7 +17,7 @@ const DEFAULT = (INDEX.find((e) => e.default) ?? INDEX[0]).id;
 
 const row = (o: Partial<MetricRow>): MetricRow => ({ sampler: 'ddim', grid: 'signal', steps: 8, samples: 50, windows: 494, every: 10, APD: 5, ADE: 0.4, FDE: 0.5, MMADE: 0.5, MMFDE: 0.6, command: 'x', ...o });
 const base = SHIPPED[0];
-const fake = (id: string, metrics: MetricRow[], extra: Partial<Manifest> = {}): Manifest => ({ ...base, id, metrics, default_steps: 8, default_sampler: 'ddim', default_grid: 'signal', ...extra });
+const fake = (id: string, metrics: MetricRow[], extra: Partial<Manifest> = {}): Manifest => ({ ...base, id, metrics, default_steps: 8, default_sampler: 'ddim', default_grid: 'signal', x0_clip: undefined, rigid: undefined, ...extra });
 
 describe('compareAde', () => {
   it('compares rows measured the same way, preferring the model\'s default settings, then the app\'s pipeline', () => {
@@ -32,11 +32,25 @@ describe('compareAde', () => {
     expect(compareAde(m2, ref)!.delta).toBeCloseTo(0.42 / 0.4 - 1, 12);
   });
 
+  it('compares a model with other defaults (a distilled student) at each one\'s own defaults', () => {
+    const ref = fake('teacher', [row({ ADE: 0.41 }), row({ steps: 2, ADE: 0.6 }), row({ ADE: 0.4, first: 5 })]);
+    const student = fake('student', [row({ steps: 2, ADE: 0.42 }), row({ steps: 8, ADE: 0.5 })], { default_steps: 2 });
+    const c = compareAde(student, ref)!;
+    expect(c.row.steps).toBe(2);
+    expect(c.refRow.steps).toBe(8);
+    expect(c.refRow.first).toBeUndefined(); // the same windows: every 10th from 0, not from 5
+    expect(c.delta).toBeCloseTo(0.42 / 0.41 - 1, 12);
+    // no row of the student at its defaults: the same settings for both
+    const other = fake('student', [row({ steps: 8, ADE: 0.5 })], { default_steps: 2 });
+    expect(compareAde(other, ref)!.delta).toBeCloseTo(0.5 / 0.41 - 1, 12);
+  });
+
   it('does not compare rows on other windows, sample counts or grids', () => {
     const ref = fake('ref', [row({ windows: 4938, every: 1 })]);
     expect(compareAde(fake('m', [row({})]), ref)).toBeNull();
     expect(compareAde(fake('m', [row({ windows: 4938, every: 1, samples: 10 })]), ref)).toBeNull();
     expect(compareAde(fake('m', [row({ windows: 4938, every: 1, grid: 'uniform' })]), ref)).toBeNull();
+    expect(compareAde(fake('m', [row({ first: 5 })]), fake('ref', [row({})]))).toBeNull();
     expect(compareAde(fake('m', [row({ windows: 4938, every: 1, ADE: 0.5 })]), ref)!.delta).toBeCloseTo(0.25, 12);
     expect(compareAde(fake('m', []), ref)).toBeNull();
   });
