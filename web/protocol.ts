@@ -52,7 +52,7 @@ export type WorkerIn = LoadMessage | PredictMessage | CancelMessage;
 
 export interface LoadingOut {
   status: 'loading';
-  phase: 'download' | 'cache' | 'verify' | 'session' | 'warmup';
+  phase: 'download' | 'cache' | 'verify' | 'session';
   loaded: number;
   /** 0 when unknown. */
   total: number;

@@ -257,7 +257,6 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
           cache: 'Reading the model from the browser cache…',
           verify: 'Checking the model file (sha256)…',
           session: 'Starting onnxruntime…',
-          warmup: 'Warming up the network…',
         };
         setText(el.loadText, text[phase] ?? phase);
       }
