@@ -38,10 +38,12 @@ def synthetic_observation(H: int, C: int) -> np.ndarray:
 
 
 def example_observation(man: dict, models_dir: Path, H: int) -> np.ndarray:
-    """The first H frames of the app's first example clip (public/examples/<id>/ex-1.json) in model
-    space: root-relative, root dropped [H, C] (what bench/common.ts exampleObservation gives)."""
-    ex = models_dir.parent / "examples" / (man.get("variant_of") or man["id"]) / "ex-1.json"
-    frames = np.asarray(json.loads(ex.read_text())["frames"], dtype=np.float64)[:H]    # [H, J, 3]
+    """The first H frames of the app's first example clip (the first of public/examples/<id>/index.json,
+    bench/common.ts DEFAULT_EXAMPLE) in model space: root-relative, root dropped [H, C] (what
+    bench/common.ts exampleObservation gives)."""
+    folder = models_dir.parent / "examples" / (man.get("variant_of") or man["id"])
+    first = json.loads((folder / "index.json").read_text())["examples"][0]["file"]
+    frames = np.asarray(json.loads((folder / first).read_text())["frames"], dtype=np.float64)[:H]    # [H, J, 3]
     return (frames[:, 1:] - frames[:, :1]).reshape(H, -1)
 
 

@@ -184,7 +184,7 @@ _register(Preset(
     name="h36m-web-2step", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
     mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
-    distill=DistillConfig(halvings=2, iterations=4000),
+    distill=DistillConfig(halvings=2, iterations=3000),
     notes="h36m-web-3 (8 DDIM steps on the signal grid) distilled progressively into 2 steps "
           "(8 -> 4 -> 2, export/distill.py): the same net, two network calls per prediction."))
 _register(Preset(

@@ -9,7 +9,8 @@ with its x0 clip). A stage trains a student for S/2 steps on the grid's every ot
 student step t -> t'' must land where two teacher steps t -> t' -> t'' land, the teacher's
 DCT-completion at t' included (so the student learns the completed trajectory, not the raw one).
 The target is the x0 that makes a single DDIM step reach the teacher's x_t''
-(x0~ = (x_t'' - s'' / s x_t) / (a'' - s'' / s a)); the loss is the student's x0 error on the
+(x0~ = (x_t'' - s'' / s x_t) / (a'' - s'' / s a)), with the completion at t' continuing the noise the
+known part of x_t carries (so the target is a function of x_t; see `teacher_target`); the loss is the student's x0 error on the
 frames and channels the completion at t'' leaves to the sample (the rest is overwritten there),
 weighted by max(SNR, 1) ("truncated SNR"). The student keeps the eps output of the ONNX contract.
 Each stage starts from the previous stage's student (the first from the teacher) and the next
@@ -119,10 +120,18 @@ class Stepper:
         return self.dct.forward(mask * known + (1 - mask) * self.dct.inverse(y))
 
 
-def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, z) -> torch.Tensor:
-    """The x0 whose single DDIM step t -> t'' lands on the teacher's two steps t -> t' -> t''
-    (completion at t' with noise z)."""
+def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, z=None) -> torch.Tensor:
+    """The x0 whose single DDIM step t -> t'' lands on the teacher's two steps t -> t' -> t''.
+
+    The completion at t' noises the known motion with `z`; by default (None) with the noise the known
+    part of x_t already carries, z = (x_t - a y_known) / s, which continues it on its own DDIM path. Fresh
+    noise there makes the target random given x_t: the student then learns its mean, and measured on
+    every 100th test window (K = 10) its samples lost diversity (4 steps: APD 4.67 against the
+    teacher's 5.60 at 4 steps, ADE 0.4523 against 0.4481), so the default keeps the target a function of x_t."""
     with torch.no_grad():
+        if z is None:
+            a, s = st.coef(t)
+            z = (x - a * y_known) / s
         xm = st.step(x, teacher(x, t, cond, cm), t, tm)
         xm = st.complete(xm, y_known, mask, tm, z)
         x2 = st.step(xm, teacher(xm, tm, cond, cm), tm, t2)
@@ -302,12 +311,11 @@ def main(argv=None) -> int:
             t, tm, t2 = seq[j], mid[j], prev[j]
             noise = torch.randn(y0.shape, generator=g)
             z0 = torch.randn(y0.shape, generator=g)
-            z1 = torch.randn(y0.shape, generator=g)
             a, s = st.coef(t)
             x = st.complete(a * y0 + s * noise, y_known, mask_t, t, z0)
             top = (j == S - 1)[:, None, None]
             x = torch.where(top, noise, x)                   # the sampler starts from pure noise, uncompleted
-            target = teacher_target(teacher, st, x, t, tm, t2, cond, cm, y_known, mask_t, z1)
+            target = teacher_target(teacher, st, x, t, tm, t2, cond, cm, y_known, mask_t)
             with amp:
                 eps = student(x, t, cond, cm)
             x0 = st.x0(x, eps.float(), t)

@@ -69,6 +69,11 @@ def test_two_exact_teacher_steps_give_the_data_as_target_with_completion_between
     xm = st.complete(st.step(x, PointMass(y, AB)(x, seq[j], None, None), seq[j], mid[j]), y_known, mask, mid[j], z)
     two = st.step(xm, PointMass(y, AB)(xm, mid[j], None, None), mid[j], prev[j])
     np.testing.assert_allclose(one.numpy(), two.numpy(), atol=2e-4)
+    # the default completion noise continues the noise x_t's known part carries: a function of x_t alone
+    a, s = st.coef(seq[j])
+    own = teacher_target(net, st, x, seq[j], mid[j], prev[j], cond, cm, y_known, mask)
+    same = teacher_target(net, st, x, seq[j], mid[j], prev[j], cond, cm, y_known, mask, (x - a * y_known) / s)
+    assert torch.equal(own, same) and (own - target).abs().max() > 1e-3
 
 
 def test_problems_are_drawn_as_the_app_poses_them():
