@@ -7,7 +7,8 @@
  * pipeline); first choice, each model at its own default settings (sampler,
  * grid, steps, x0 clip, rigid: what a user of each gets, so a distilled
  * student at 2 steps compares with its teacher at 8), else the same settings
- * for both; then the app's pipeline ('ts'), then the most windows. Nothing
+ * for both, preferring the row nearest the model's defaults; then the app's pipeline ('ts'), then the
+ * most windows. Nothing
  * here is hard-coded per model.
  */
 import type { Manifest, MetricRow } from './manifest';
@@ -23,11 +24,13 @@ function keyOf(r: MetricRow, keys: readonly string[]): string {
   }).join('|');
 }
 
-/** The row's settings are the manifest's own defaults. */
-function atDefaults(m: Manifest, r: MetricRow): boolean {
+/** How many of the row's settings are the manifest's own defaults (all of them: SETTINGS.length). */
+function defaultsMatched(m: Manifest, r: MetricRow): number {
   const d = { sampler: m.default_sampler, grid: m.default_grid, steps: m.default_steps, x0_clip: m.x0_clip, rigid: m.rigid } as unknown as MetricRow;
-  return keyOf(r, SETTINGS) === keyOf(d, SETTINGS);
+  return SETTINGS.filter((k) => keyOf(r, [k]) === keyOf(d, [k])).length;
 }
+
+const atDefaults = (m: Manifest, r: MetricRow) => defaultsMatched(m, r) === SETTINGS.length;
 
 export interface AdeComparison {
   ade: number;
@@ -55,7 +58,7 @@ export function compareAde(m: Manifest, ref: Manifest): AdeComparison | null {
     if (same) pairs.push({ row: r, refRow: same, rank: 1 });
   }
   if (!pairs.length) return null;
-  pairs.sort((a, b) => a.rank - b.rank || Number(atDefaults(m, b.row)) - Number(atDefaults(m, a.row)) || Number(b.row.pipeline === 'ts') - Number(a.row.pipeline === 'ts') || b.row.windows - a.row.windows);
+  pairs.sort((a, b) => a.rank - b.rank || defaultsMatched(m, b.row) - defaultsMatched(m, a.row) || Number(b.row.pipeline === 'ts') - Number(a.row.pipeline === 'ts') || b.row.windows - a.row.windows);
   const { row, refRow } = pairs[0];
   return { ade: row.ADE, refAde: refRow.ADE, delta: row.ADE / refRow.ADE - 1, row, refRow };
 }
