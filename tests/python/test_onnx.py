@@ -185,8 +185,35 @@ def test_fixtures_regenerate_to_the_committed_ones(tmp_path):
     write_fixtures(tmp_path)
     files = lambda root: sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())   # noqa: E731
     assert files(tmp_path) == files(FIXTURES)
-    differ = [f for f in files(FIXTURES) if (tmp_path / f).read_bytes() != (FIXTURES / f).read_bytes()]
+    differ = [f for f in files(FIXTURES) if not _same_fixture(tmp_path / f, FIXTURES / f)]
     assert not differ, f"regenerated fixtures differ from the committed ones: {differ}"
+
+
+def _close_json(a, b) -> bool:
+    """The same JSON up to float rounding (1e-9 relative): float64 sums come out a few ulps apart on
+    other CPUs (measured: 1.5e-15 in the DCT matrices between an Intel and an AMD machine)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_close_json(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_close_json(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return isinstance(b, (int, float)) and math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def _same_fixture(new: Path, old: Path) -> bool:
+    """Byte for byte, except for float rounding across CPUs: JSON numbers within 1e-9 relative, and the
+    traces' float32 arrays within 1e-4 (absolute and relative; float32 sums on another CPU's SIMD paths
+    moved them by at most 3e-5). A hand edit, a changed sampler or a changed layout is still caught."""
+    a, b = new.read_bytes(), old.read_bytes()
+    if a == b:
+        return True
+    if new.suffix == ".json":
+        return _close_json(json.loads(a), json.loads(b))
+    if new.suffix == ".bin":
+        x, y = np.frombuffer(a, "<f4"), np.frombuffer(b, "<f4")
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-4, atol=1e-4))
+    return False
 
 
 @pytest.mark.parametrize("path", TRACE_FILES, ids=[p.stem for p in TRACE_FILES])
