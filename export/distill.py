@@ -148,16 +148,10 @@ def lr_at(it: int, dc: DistillConfig) -> float:
 
 
 def curve_point(net, preset: Preset, proto, steps: int, radius) -> dict:
-    from .predict import predict_windows
-    cfg = preset.dataset
-    sub = proto.subset(100)
-    net.eval()
-    samples = predict_windows(net, preset, sub.windows[:, :cfg.t_his], 10, steps, seed=1, grid=preset.default_grid,
-                              clip_radius=None if radius is None else radius.numpy())
-    fut = samples[:, :, cfg.t_his:]
-    dist = np.linalg.norm(fut - sub.windows[:, None, cfg.t_his:], axis=3)
-    return {"ADE": float(dist.mean(2).min(1).mean()), "FDE": float(dist[:, :, -1].min(1).mean()),
-            "windows": len(sub.windows), "K": 10, "steps": steps}
+    """The student's ADE/FDE on every 100th test window, K = 10, at its steps, grid and x0 clip."""
+    from .train import curve_point as point
+    return point(net, preset, proto, every=100, samples=10, steps=steps, grid=preset.default_grid,
+                 clip_radius=None if radius is None else radius.numpy())
 
 
 def record(ck: Path) -> dict:

@@ -50,16 +50,21 @@ def ema_update(ema: torch.nn.Module, model: torch.nn.Module, it: int, preset: Pr
                 pe.mul_(tc.ema_beta).add_(p, alpha=1 - tc.ema_beta)
 
 
-def curve_point(ema: torch.nn.Module, preset: Preset, proto: Protocol) -> dict:
+def curve_point(ema: torch.nn.Module, preset: Preset, proto: Protocol, every: int = 0, samples: int = 0,
+                steps: int = 0, grid: str = "uniform", clip_radius=None) -> dict:
+    """Best-of-K ADE/FDE on every Nth test window (seed 1): the learning curve's point. The preset's
+    eval settings unless given (export/distill.py passes its student's steps, grid and x0 clip)."""
     from .predict import predict_windows
     tc, cfg = preset.train, preset.dataset
-    sub = proto.subset(tc.eval_windows_every)
+    every, K, steps = every or tc.eval_windows_every, samples or tc.eval_samples, steps or tc.eval_steps
+    sub = proto.subset(every)
     ema.eval()
-    samples = predict_windows(ema, preset, sub.windows[:, :cfg.t_his], tc.eval_samples, tc.eval_steps, seed=1)
-    fut = samples[:, :, cfg.t_his:]
+    out = predict_windows(ema, preset, sub.windows[:, :cfg.t_his], K, steps, seed=1, grid=grid,
+                          clip_radius=clip_radius)
+    fut = out[:, :, cfg.t_his:]
     dist = np.linalg.norm(fut - sub.windows[:, None, cfg.t_his:], axis=3)     # [W, K, F]
     return {"ADE": float(dist.mean(2).min(1).mean()), "FDE": float(dist[:, :, -1].min(1).mean()),
-            "windows": len(sub.windows), "K": tc.eval_samples, "steps": tc.eval_steps}
+            "windows": len(sub.windows), "K": K, "steps": steps}
 
 
 def write_run_config(ck: Path, preset: Preset, params: int, **extra) -> None:
