@@ -91,6 +91,7 @@ class Preset:
     train: TrainConfig
     noise_steps: int = 1000
     mod_test: float = 1.0                # P(conditioning used) per sampling call
+    cond_per: str = "window"             # "window": mod_test per sampling call; "sample": that share of each window's samples
     default_steps: int = 100             # default sampling steps of the shipped model
     default_grid: str = "uniform"        # default time grid (export.diffusion.GRIDS)
     # switch: the target mask is dropped once t <= late_t (the reference: 200, i.e. the
@@ -207,6 +208,16 @@ _register(Preset(
     notes="humaneva-web's net on a shorter schedule (14k iterations, lr halved at 7k, 10k, 12k, 13k), trained the way the reference's revised HumanEva-I "
           "configuration is: the conditioning dropped for a whole batch with probability 0.2 "
           "(mod_train 0.8), and sampled with it on for half the windows (mod_test 0.5)."))
+_register(Preset(
+    name="humaneva-web-3", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=30_000, batch=64, lr=3e-4, warmup=300, iters_per_epoch=1000,
+                      milestones=(4, 6, 8, 9), gamma=0.5, mod_train=0.8, bf16=True,
+                      restart=20_000, init_from="humaneva-web", eval_every=2000, eval_windows_every=5),
+    mod_test=0.5, default_steps=10, late_t=0, x0_clip=1.15, rigid="end",
+    notes="humaneva-web continued from the shipped model alone (train --init-from "
+          "public/models/humaneva-web.json) for 10k iterations the way the reference's revised "
+          "HumanEva-I configuration trains: the conditioning dropped for a whole batch with "
+          "probability 0.2 (mod_train 0.8); lr 3e-4 after the warm-up, halved at +4k, +6k, +8k, +9k."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
     train=TrainConfig(iterations=20, batch=8, eval_every=10, ckpt_every=10, eval_samples=2,

@@ -169,10 +169,15 @@ def score(args) -> tuple[dict, list[dict]]:
                                  man.get("bone_lengths") or BONE_LENGTHS[args.dataset], clip)
         mode = rigid_mod.check_mode(getattr(args, "rigid", None) or man.get("rigid", "off"))
         parents = man.get("parents") or _parents(args.dataset)
+        mod_test = man.get("mod_test", preset.mod_test) if getattr(args, "mod_test", None) is None else args.mod_test
+        cond_per = getattr(args, "cond_per", None) or man.get("cond_per", preset.cond_per)
         if pipeline == "ts":
             if clip is not None and clip != man.get("x0_clip"):
                 raise SystemExit(f"error: --pipeline ts clips with the manifest's x0_clip ({man.get('x0_clip')}) "
                                  f"or not at all (--x0-clip 0), not with {clip}")
+            if (mod_test, cond_per) != (man.get("mod_test"), man.get("cond_per", "window")):
+                raise SystemExit("error: --pipeline ts samples with the manifest's mod_test and cond_per "
+                                 f"({man.get('mod_test')}, {man.get('cond_per', 'window')}), not {mod_test}, {cond_per}")
             world = world_test_windows(cfg, args.data)[idx]
             batches = iter_ts_windows(model, world[:, :H], cfg.n_frames, args.samples, steps, args.seed, sampler,
                                       grid, clip is not None, args.batch_windows, args.threads,
@@ -182,9 +187,9 @@ def score(args) -> tuple[dict, list[dict]]:
             net = OrtNet(model, args.threads)
             batches = iter_predict_windows(net, preset, proto.windows[:, :H], args.samples, steps, seed=args.seed,
                                            sampler=sampler, batch_windows=args.batch_windows,
-                                           mod_test=man.get("mod_test", preset.mod_test), grid=grid,
+                                           mod_test=mod_test, grid=grid,
                                            clip_radius=radius, parents=parents,
-                                           rigid="x0" if rigid_mod.on_x0(mode) else "off")
+                                           rigid="x0" if rigid_mod.on_x0(mode) else "off", cond_per=cond_per)
         # the projection at the end is a function of the sample, so the same samples are scored with and
         # without it: the Python pipeline samples without it and projects here; the TS pipeline samples as
         # `mode` says (its sibling without the end projection is not scored)
@@ -213,7 +218,8 @@ def score(args) -> tuple[dict, list[dict]]:
             metric_s += time.time() - tm
         rows = scored[mode][0]
         row.update(model=man.get("id", model.stem), samples=args.samples, steps=steps, sampler=sampler,
-                   grid=grid, x0_clip=clip, rigid=mode, seed=args.seed, pipeline=pipeline,
+                   grid=grid, x0_clip=clip, rigid=mode, seed=args.seed, pipeline=pipeline, mod_test=mod_test,
+                   cond_per=cond_per,
                    **({"common_noise": True} if pipeline == "ts" and getattr(args, "common_noise", False) else {}))
     gen_s = time.time() - t0 - (0.0 if args.baseline == "zero" else metric_s)
     if args.baseline == "zero":
@@ -254,9 +260,11 @@ def write_manifest_row(model: Path, row: dict) -> None:
     man = json.loads(mp.read_text())
     keep = [m for m in man.get("metrics", [])
             if (m.get("sampler"), m.get("grid", "uniform"), m.get("steps"), m.get("samples"), m.get("every"),
-                m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0), m.get("rigid", "off")) !=
+                m.get("x0_clip"), m.get("pipeline", "python"), m.get("first", 0), m.get("rigid", "off"),
+                m.get("mod_test", man.get("mod_test")), m.get("cond_per", "window")) !=
             (row["sampler"], row["grid"], row["steps"], row["samples"], row["every"], row["x0_clip"],
-             row["pipeline"], row.get("first", 0), row["rigid"])]
+             row["pipeline"], row.get("first", 0), row["rigid"], row.get("mod_test", man.get("mod_test")),
+             row.get("cond_per", "window"))]
     new = {k: row[k] for k in ("sampler", "grid", "steps", "samples", "windows", "every", "APD", "ADE",
                                "FDE", "MMADE", "MMFDE", "seconds", "seed", "command")}
     if row["x0_clip"] is not None:      # rows without the key were sampled without clipping
@@ -267,6 +275,10 @@ def write_manifest_row(model: Path, row: dict) -> None:
         new["first"] = row["first"]
     if row["rigid"] != "off":           # rows without the key were sampled without the projection
         new["rigid"] = row["rigid"]
+    if row.get("mod_test", man.get("mod_test")) != man.get("mod_test"):   # rows without it: the manifest's
+        new["mod_test"] = row["mod_test"]
+    if row.get("cond_per", "window") != "window":                           # rows without it: per window
+        new["cond_per"] = row["cond_per"]
     new.update({k: row[k] for k in ("BL50", "BL99") if k in row})
     man["metrics"] = keep + [new]
     mp.write_text(json.dumps(man, indent=1) + "\n")
@@ -285,6 +297,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rigid", choices=list(rigid_mod.MODES), default=None,
                     help="bones at the observed lengths: on each x0 estimate, at the end, both, or off "
                          "(default: the manifest's rigid, else off)")
+    ap.add_argument("--mod-test", type=float, default=None,
+                    help="probability (or share, with --cond-per sample) of conditioned sampling (default: the manifest's)")
+    ap.add_argument("--cond-per", choices=["window", "sample"], default=None,
+                    help="conditioning drawn per window (the reference) or given to a share of each window's samples (default: the manifest's)")
     ap.add_argument("--every", type=int, default=1, help="every Nth test window (1 = all)")
     ap.add_argument("--first", type=int, default=0, help="with --every: start at this window (0 or more; default 0)")
     ap.add_argument("--common-noise", action="store_true",

@@ -132,6 +132,8 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
         m["x0_clip"] = preset.x0_clip
     if preset.rigid != "off":
         m["rigid"] = preset.rigid
+    if preset.cond_per != "window":
+        m["cond_per"] = preset.cond_per
     if extra:
         m.update(extra)
     return m

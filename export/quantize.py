@@ -123,6 +123,56 @@ def to_int8_weights(src: Path, dst: Path) -> None:
     onnx.save(m, str(dst))
 
 
+def to_int8_blocks(src: Path, dst: Path, block: int = 32) -> None:
+    """Block-wise weight-only int8: each MatMul / Gemm weight stored as int8 with one fp16 scale per
+    `block` consecutive input rows of each output column (symmetric, 127 levels), and rebuilt in the
+    graph as Reshape(Cast(q) * Cast(scale)). Every input of that subgraph is a constant, so
+    onnxruntime folds it into a float32 weight at load: the file is about half the fp16 one, the session
+    computes as the fp32 file does (fp32 speed), and the rounding error is one block's range, not one
+    column's. A weight whose input size `block` does not divide keeps per-column scales."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        m = onnx.load(str(_basic_optimized(src, Path(tmp))))
+    g = m.graph
+    inits = {i.name: i for i in g.initializer}
+    weights = {}
+    for n in g.node:
+        if n.op_type in ("MatMul", "Gemm") and len(n.input) > 1 and n.input[1] in inits:
+            trans_b = n.op_type == "Gemm" and any(a.name == "transB" and a.i == 1 for a in n.attribute)
+            weights[n.input[1]] = trans_b
+    new_inits, nodes = [], []
+    for i in g.initializer:
+        a = numpy_helper.to_array(i)
+        if i.name not in weights or a.ndim != 2 or a.dtype != np.float32:
+            new_inits.append(i)
+            continue
+        w = a.T if weights[i.name] else a                      # [in, out]
+        n_in, n_out = w.shape
+        bs = block if n_in % block == 0 else n_in
+        blocks = w.reshape(n_in // bs, bs, n_out)
+        amax = np.abs(blocks).max(axis=1, keepdims=True)
+        scale = np.where(amax > 0, amax / 127.0, 1.0).astype(np.float16)
+        q = np.clip(np.round(blocks / scale.astype(np.float32)), -127, 127).astype(np.int8)
+        if weights[i.name]:                                    # Gemm transB: stored [out, in], blocks along in
+            q, scale, shape = q.transpose(2, 0, 1), scale.transpose(2, 0, 1), (n_out, n_in)
+        else:
+            shape = (n_in, n_out)
+        k = i.name
+        new_inits += [numpy_helper.from_array(q, k + "__int8"), numpy_helper.from_array(scale, k + "__scale16"),
+                      numpy_helper.from_array(np.array(shape, np.int64), k + "__shape")]
+        nodes += [helper.make_node("Cast", [k + "__int8"], [k + "__qf"], to=onnx.TensorProto.FLOAT, name=k + "__castq"),
+                  helper.make_node("Cast", [k + "__scale16"], [k + "__scale"], to=onnx.TensorProto.FLOAT, name=k + "__casts"),
+                  helper.make_node("Mul", [k + "__qf", k + "__scale"], [k + "__blocks"], name=k + "__mul"),
+                  helper.make_node("Reshape", [k + "__blocks", k + "__shape"], [k], name=k + "__reshape")]
+    del g.initializer[:]
+    g.initializer.extend(new_inits)
+    rest = list(g.node)
+    del g.node[:]
+    g.node.extend(nodes + rest)
+    onnx.checker.check_model(m)
+    onnx.save(m, str(dst))
+
+
 def calibration_feeds(src: Path, man: dict, data=None, windows: int = 64, samples: int = 5, seed: int = 1234,
                       batch_windows: int = 64) -> list[dict]:
     """The network's inputs along the default sampler's trajectories on `windows` windows drawn
@@ -153,7 +203,8 @@ def calibration_feeds(src: Path, man: dict, data=None, windows: int = 64, sample
         for _ in iter_predict_windows(recording, preset, obs, samples, man["default_steps"], seed=seed,
                                       sampler=man.get("default_sampler", "ddim"), batch_windows=batch_windows,
                                       mod_test=man.get("mod_test", preset.mod_test),
-                                      grid=man.get("default_grid", "uniform"), clip_radius=radius):
+                                      grid=man.get("default_grid", "uniform"), clip_radius=radius,
+                                      cond_per=man.get("cond_per", "window")):
             pass
     return feeds
 
@@ -192,9 +243,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", required=True, help="public/models/<id>.onnx (fp32; regenerated from <id>.fp16.onnx when absent)")
     ap.add_argument("--dtypes", default="fp16,int8")
-    ap.add_argument("--int8", default="dynamic", choices=["dynamic", "static", "weights"],
+    ap.add_argument("--int8", default="dynamic", choices=["dynamic", "static", "weights", "blocks"],
                     help="int8 method: dynamic (the shipped file), static (QDQ, calibrated on training windows), "
-                         "weights (weight-only QDQ); docs/performance.md compares them")
+                         "weights (weight-only QDQ), blocks (weight-only, a scale per --block input rows, folded to "
+                         "float at load); docs/performance.md compares them")
+    ap.add_argument("--block", type=int, default=32, help="rows per scale for --int8 blocks (default 32)")
     ap.add_argument("--data", help="data folder for the calibration windows (default: $HUMANMAC_DATA or ../shared/data)")
     ap.add_argument("--calib-windows", type=int, default=64, help="training windows for the calibration (default 64)")
     ap.add_argument("--calib-method", default="percentile", choices=["minmax", "percentile", "entropy"])
@@ -224,6 +277,8 @@ def main(argv=None) -> int:
             to_int8_dynamic(src, dst)
         elif dt == "int8" and args.int8 == "weights":
             to_int8_weights(src, dst)
+        elif dt == "int8" and args.int8 == "blocks":
+            to_int8_blocks(src, dst, args.block)
         elif dt == "int8":
             exclude = tuple(n for n in args.float_nodes.split(",") if n)
             to_int8_static(src, dst, man, args.data, method=args.calib_method, windows=args.calib_windows,
@@ -243,6 +298,9 @@ def main(argv=None) -> int:
                                   {"method": "weight-only QDQ", "weights": "int8 per output channel, symmetric",
                                    "activations": "float32"}
                                   if args.int8 == "weights" else
+                                  {"method": "weight-only, block-wise", "weights": f"int8, a fp16 scale per {args.block} input rows of each output column, symmetric",
+                                   "activations": "float32 (the weights are rebuilt in float32 at load)"}
+                                  if args.int8 == "blocks" else
                                   {"method": "static QDQ", "weights": "int8 per channel, symmetric",
                                    "activations": f"uint8 per tensor, calibrated ({args.calib_method})",
                                    "calibration": f"{args.calib_windows} training windows x 5 samples along the default sampler",

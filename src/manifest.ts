@@ -47,6 +47,8 @@ export interface Manifest extends Skeleton {
   noise_steps: number;
   schedule: { kind: 'cosine'; s: number };
   mod_test: number;
+  /** How mod_test applies: per window (sampling call) as the reference does, or as the share of each window's samples that is conditioned (predict.ts condSamples); absent = 'window'. */
+  cond_per?: 'window' | 'sample';
   switch_frames: number;
   late_t: number;
   default_steps: number;
@@ -164,6 +166,7 @@ export function parseManifest(raw: unknown, source = 'manifest'): Manifest {
   if ((m.switch_frames as number) > (m.t_pred as number)) fail(`field "switch_frames" must be in [1, t_pred = ${m.t_pred}], got ${m.switch_frames}`);
   if ((m.late_t as number) > (m.noise_steps as number)) fail(`field "late_t" must be in [0, noise_steps = ${m.noise_steps}], got ${m.late_t}`);
   if (typeof m.mod_test !== 'number' || !(m.mod_test >= 0 && m.mod_test <= 1)) fail(`field "mod_test" must be a number in [0, 1], got ${show(m.mod_test)}`);
+  if (m.cond_per !== undefined && m.cond_per !== 'window' && m.cond_per !== 'sample') fail(`field "cond_per" must be "window" or "sample", got ${show(m.cond_per)}`);
   const sch = m.schedule as Record<string, unknown> | undefined;
   if (!sch || typeof sch !== 'object' || sch.kind !== 'cosine' || typeof sch.s !== 'number' || !(sch.s > 0 && sch.s < 1)) fail('field "schedule" must be {"kind": "cosine", "s": number in (0, 1)}');
   if (m.default_grid !== undefined && !isGrid(m.default_grid)) fail(`field "default_grid" must be one of ${GRIDS.join(', ')}, got ${show(m.default_grid)}`);

@@ -41,6 +41,8 @@ export interface PredictRequest extends SamplingRequest {
   windows: WindowSpec[];
   /** Override the manifest's mod_test (probability that conditioning is used, per window). */
   modTest?: number;
+  /** Override the manifest's cond_per. */
+  condPer?: 'window' | 'sample';
   noise?: NoiseSource;
   onStep?: (info: StepInfo) => void | Promise<void>;
   signal?: AbortSignal;
@@ -57,8 +59,10 @@ export interface PredictResult {
   motion: Float64Array;
   /** [W][K][L][C] final spectra: all that a sample is. */
   spectra: Float64Array;
-  /** Per window: 1 if conditioning was used. */
+  /** Per window: 1 if conditioning was used (cond_per 'sample': on some of its samples). */
   condUsed: number[];
+  /** cond_per 'sample': per sample of a window (the same for every window), 1 if it was conditioned; else null. */
+  condSamples: number[] | null;
   problems: Problem[];
   /** How the samples were made rigid ('end' / 'both': `motion` is projected, `spectra` are not). */
   rigid: RigidMode;
@@ -81,6 +85,16 @@ export function buildProblem(ctx: ModelContext, w: WindowSpec, mode: Mode, parts
 export function condDraws(seed: number, windows: number, modTest: number): number[] {
   const rng = new Rng((seed ^ 0x5bd1e995) >>> 0);
   return Array.from({ length: windows }, () => (rng.uniform() < modTest ? 1 : 0));
+}
+
+/**
+ * cond_per 'sample': which of a window's K samples use the conditioning. Sample k does when
+ * floor((k + 1) p + 1/2) > floor(k p + 1/2): round(p K) of them, spread evenly, the first one
+ * included when p >= 1/2 (export/predict.py cond_samples is the same).
+ */
+export function condSamples(K: number, modTest: number): number[] {
+  const count = (k: number) => Math.floor(k * modTest + 0.5);
+  return Array.from({ length: K }, (_, k) => (count(k + 1) > count(k) ? 1 : 0));
 }
 
 /** The rigid mode a request gets: its own, else the manifest's, else 'off'. */
@@ -111,10 +125,19 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
   const problems = req.windows.map((w) => buildProblem(ctx, w, req.mode, req.parts));
   const rigid = rigidModeOf(ctx, req);
   const lengths = rigid === 'off' ? [] : windowLengths(ctx, req.windows);
-  const condUsed = condDraws(req.seed, problems.length, req.modTest ?? ctx.manifest.mod_test);
+  const modTest = req.modTest ?? ctx.manifest.mod_test;
   const K = req.samples;
   const condMask = new Float32Array(problems.length * K);
-  condUsed.forEach((u, i) => condMask.fill(u, i * K, (i + 1) * K));
+  let condUsed: number[], perSample: number[] | null = null;
+  if ((req.condPer ?? ctx.manifest.cond_per ?? 'window') === 'sample') {
+    perSample = condSamples(K, modTest);
+    const any = perSample.some((u) => u === 1) ? 1 : 0;
+    condUsed = problems.map(() => any);
+    problems.forEach((_, i) => condMask.set(perSample as number[], i * K));
+  } else {
+    condUsed = condDraws(req.seed, problems.length, modTest);
+    condUsed.forEach((u, i) => condMask.fill(u, i * K, (i + 1) * K));
+  }
   const res = await sample({
     model, dct: ctx.dct, C: ctx.C, alphaBar: ctx.alphaBar, problems, samples: K,
     grid: timeGrid(req.steps, ctx.alphaBar, req.grid ?? 'uniform'), step: stepFunction(req.sampler ?? 'ddim'), condMask, lateT: ctx.manifest.late_t, noise: req.noise ?? seededNoise(req.seed),
@@ -124,7 +147,7 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
   });
   // the known part (observation, held parts, switch target) is kept: the constraint wins over the bone length
   if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths, problems.map((p) => p.maskTime));
-  return { motion: res.motion, spectra: res.y, condUsed, problems, rigid };
+  return { motion: res.motion, spectra: res.y, condUsed, condSamples: perSample, problems, rigid };
 }
 
 /**

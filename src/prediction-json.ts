@@ -1,7 +1,7 @@
 /**
  * The prediction JSON that the CLI writes and the app exports:
  * {model, fps, t_his, t_pred, joints, parents, mode, sampler, steps, grid, x0_clip?, rigid?, seed,
- *  samples_per_window, windows: [{start, observed, samples, conditioned, ground_truth?}]},
+ *  samples_per_window, windows: [{start, observed, samples, conditioned, conditioned_samples?, ground_truth?}]},
  * world positions in metres, z up, samples with their root held at the last observed root.
  */
 import { modelDims } from './dims';
@@ -19,6 +19,8 @@ export interface PredictionWindow {
   samples: ArrayLike<number>;
   samplesOffset?: number;
   conditioned: boolean;
+  /** cond_per 'sample': per sample, 1 if it was conditioned (written as the indices `conditioned_samples`). */
+  conditionedSamples?: number[] | null;
   /** [t_pred][J][3] world positions, flat, at `groundTruthOffset`, when the source continues. */
   groundTruth?: ArrayLike<number>;
   groundTruthOffset?: number;
@@ -45,6 +47,7 @@ export function predictionJson(m: Manifest, meta: PredictionMeta, windows: Predi
         samples: Array.from({ length: K }, (_, k) => nested(w.samples, N, J, (w.samplesOffset ?? 0) + k * N * J * 3)),
         conditioned: w.conditioned,
       };
+      if (w.conditionedSamples) out.conditioned_samples = w.conditionedSamples.flatMap((u, k) => (u === 1 ? [k] : []));
       if (w.groundTruth) out.ground_truth = nested(w.groundTruth, m.t_pred, J, w.groundTruthOffset ?? 0);
       return out;
     }),

@@ -22,7 +22,7 @@ export function predictionJson(s: AppState): Record<string, unknown> | string {
   // the real continuation, as the CLI writes it: the source's frames (its root moving)
   const gt = src && t.continued === 0 && src.kind !== 'link' && src.start + N <= src.frames;
   return buildPredictionJson(m, { ...samplingConfig(sm), samplesPerWindow: sm.K }, [{
-    start, observed: t.history, observedOffset: (t.T - H) * S, samples: sm.world, conditioned: sm.conditioned,
+    start, observed: t.history, observedOffset: (t.T - H) * S, samples: sm.world, conditioned: sm.conditioned, conditionedSamples: sm.conditionedSamples,
     ...(gt ? { groundTruth: src.data, groundTruthOffset: (src.start + H) * S } : {}),
   }]);
 }

@@ -84,6 +84,8 @@ export interface DoneOut {
   samples: number;
   ms: number;
   condUsed: number[];
+  /** cond_per 'sample': per sample, 1 if conditioned; else null. */
+  condSamples: number[] | null;
   /** The rigid mode the samples were made with. */
   rigid: RigidMode;
   /** Only for a request with `trace`. */

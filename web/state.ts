@@ -50,6 +50,8 @@ export interface Samples extends SamplingConfig {
   spectra: Float64Array;
   /** 1 if the network's conditioning was used (mod_test draw). */
   conditioned: boolean;
+  /** cond_per 'sample': per sample, 1 if conditioned; absent or null: all or none, as `conditioned` says. */
+  conditionedSamples?: number[] | null;
   /** Where the samples came from: the model, or decoded from a share link. */
   origin: 'model' | 'link';
   /** How they were made rigid (src/rigid.ts); absent: not at all. */

@@ -65,7 +65,7 @@ function predictionDone(s: AppState, job: Job, d: DoneOut): AppState {
   if (s.track !== job.track) return { ...s, job: null, status: s.track?.samples ? 'done' : 'ready', progress: null }; // the observation changed meanwhile
   const r = job.config;
   const track = withSamples(job.track, {
-    ...r, K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, origin: 'model', ms: d.ms, rigid: d.rigid,
+    ...r, K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, conditionedSamples: d.condSamples, origin: 'model', ms: d.ms, rigid: d.rigid,
     target: job.target, reference: job.reference,
   });
   const selected = s.selected !== null && s.selected < d.samples ? s.selected : null;

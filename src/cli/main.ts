@@ -212,7 +212,7 @@ export async function run(argv: string[], log: (s: string) => void = console.log
   const out = predictionJson(manifest, { mode, sampler, steps, grid, x0Clip: x0Clip ? manifest.x0_clip! : null, rigid, seed, samplesPerWindow: K }, starts.map((s0, wi) => {
     const world = worldSamples(ctx, res.motion, clip.data, s0, wi, K);
     return {
-      start: s0, observed: clip.data, observedOffset: s0 * S, samples: world, conditioned: res.condUsed[wi] === 1,
+      start: s0, observed: clip.data, observedOffset: s0 * S, samples: world, conditioned: res.condUsed[wi] === 1, conditionedSamples: res.condSamples,
       ...(s0 + N <= clip.frames ? { groundTruth: clip.data, groundTruthOffset: (s0 + H) * S } : {}),
     };
   }));

@@ -394,3 +394,28 @@ def test_predict_windows_keeps_windows_and_samples_apart(tiny_preset, tiny_net):
     np.testing.assert_array_equal(out, again)
     with pytest.raises(ValueError, match="sampler"):
         predict_windows(net, tiny_preset, truths[:, :H], K=1, steps=10, sampler="euler")
+
+
+def test_cond_per_sample_conditions_a_share_of_each_window(tiny_preset, tiny_net):
+    """cond_per "sample": the same round(p K) samples of every window get cond_mask 1 (the TS
+    condSamples pattern); "window" gives all of a window's samples one draw."""
+    from export.predict import cond_samples, predict_windows
+    assert cond_samples(10, 0.5).tolist() == [1, 0, 1, 0, 1, 0, 1, 0, 1, 0]
+    assert cond_samples(10, 0.8).tolist() == [1, 1, 0, 1, 1, 1, 1, 0, 1, 1]      # tests/unit/core.test.ts
+    for K in (1, 7, 10, 50):
+        for p in (0.1, 0.25, 0.5, 0.7, 0.9):
+            assert cond_samples(K, p).sum() == math.floor(p * K + 0.5)
+    seen = []
+
+    def net(x, t, cond, cond_mask):
+        seen.append(cond_mask.numpy().copy())
+        return tiny_net(x, t, cond, cond_mask)
+
+    obs = np.stack([smooth_motion(N, C, 10), smooth_motion(N, C, 11), smooth_motion(N, C, 12)])[:, :H]
+    predict_windows(net, tiny_preset, obs, K=4, steps=10, seed=0, mod_test=0.5, cond_per="sample")
+    assert all(m.tolist() == [1, 0, 1, 0] * 3 for m in seen)
+    seen.clear()
+    predict_windows(net, tiny_preset, obs, K=4, steps=10, seed=3, mod_test=0.5, cond_per="window")
+    assert all((m.reshape(3, 4) == m.reshape(3, 4)[:, :1]).all() for m in seen)
+    with pytest.raises(ValueError, match="cond_per"):
+        predict_windows(net, tiny_preset, obs, K=4, steps=10, cond_per="batch")

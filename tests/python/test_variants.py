@@ -9,7 +9,7 @@ import pytest
 from export.config import get_preset
 from export.model import TransLinear, randomize_
 from export.onnx_export import example_inputs, export_onnx
-from export.quantize import to_fp16, to_int8_dynamic, to_int8_static, to_int8_weights
+from export.quantize import to_fp16, to_int8_blocks, to_int8_dynamic, to_int8_static, to_int8_weights
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +29,7 @@ def exported(tmp_path_factory):
              for t in (999, 700, 400, 100, 10)]
     to_int8_static(src, d / "m.int8s.onnx", {}, feeds=feeds)
     to_int8_weights(src, d / "m.int8w.onnx")
+    to_int8_blocks(src, d / "m.int8b.onnx", block=8)
     return p, d
 
 
@@ -59,6 +60,33 @@ def test_variants_are_smaller_and_close(exported):
     # weight-only: per-channel int8 weights, float activations: closer than either
     assert 0 < np.abs(i8w - ref).max() < min(np.abs(i8 - ref).max(), np.abs(i8s - ref).max())
     assert np.abs(i8s - ref).max() > 0
+
+
+def test_blockwise_int8_is_closer_than_per_channel_and_folds_to_float(exported):
+    """Block-wise weight-only int8: int8 weights with a scale per 8 input rows, rebuilt by Cast / Mul /
+    Reshape (no DequantizeLinear), which onnxruntime folds at load; closer to fp32 than one scale per
+    output column."""
+    import onnx
+    p, d = exported
+    x, t, c, m = example_inputs(p, B=5, seed=9)
+    feeds = {"x_t": x.numpy(), "t": t.numpy(), "cond": c.numpy(), "cond_mask": m.numpy()}
+    ref = run(d / "m.onnx", feeds)
+    i8w = run(d / "m.int8w.onnx", feeds)
+    i8b = run(d / "m.int8b.onnx", feeds)
+    assert 0 < np.abs(i8b - ref).max() < np.abs(i8w - ref).max()
+    g = onnx.load(str(d / "m.int8b.onnx")).graph
+    assert not any(n.op_type == "DequantizeLinear" for n in g.node)
+    int8 = [i for i in g.initializer if i.data_type == onnx.TensorProto.INT8]
+    assert len(int8) >= 4 and all(len(i.dims) == 3 for i in int8)
+    # every weight product's B is rebuilt from int8: no float matrix is left beside them
+    floats = [i for i in g.initializer if i.data_type == onnx.TensorProto.FLOAT and len(i.dims) == 2 and min(i.dims) > 1]
+    assert floats == []
+    so = ort.SessionOptions()
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_BASIC
+    so.optimized_model_filepath = str(d / "folded.onnx")
+    ort.InferenceSession(str(d / "m.int8b.onnx"), so, providers=["CPUExecutionProvider"])
+    folded = onnx.load(str(d / "folded.onnx")).graph
+    assert not any(n.op_type in ("Cast", "Mul", "Reshape") and n.name.endswith(("__castq", "__mul", "__reshape")) for n in folded.node)
 
 
 def test_static_int8_is_qdq_with_float_attention(exported):

@@ -7,7 +7,7 @@ import { completionInputs, mergeSpectrum, padObservation, projectMask } from '..
 import { cosineAlphaBar, ddimTimesteps, timeGrid, validStepCounts } from '../../src/schedule';
 import { Rng } from '../../src/rng';
 import { ddimStep, dpmppStep, sample, seededNoise, stepFunction, type NoiseModel } from '../../src/sampler';
-import { buildProblem, condDraws, modelContext, predict } from '../../src/predict';
+import { buildProblem, condDraws, condSamples, modelContext, predict } from '../../src/predict';
 import { FIXTURES, maxAbsDiff, tinyManifest } from './fixtures';
 
 const AB = cosineAlphaBar(1000);
@@ -261,6 +261,28 @@ describe('sampler API', () => {
     expect(frac).toBeGreaterThan(0.45);
     expect(frac).toBeLessThan(0.55);
     expect(condDraws(3, 10, 1)).toEqual(Array(10).fill(1));
+  });
+  it('cond_per sample conditions round(p K) samples of every window, spread evenly, as export/predict.py does', async () => {
+    expect(condSamples(10, 0.5)).toEqual([1, 0, 1, 0, 1, 0, 1, 0, 1, 0]);
+    expect(condSamples(10, 0.8)).toEqual([1, 1, 0, 1, 1, 1, 1, 0, 1, 1]);   // export.predict.cond_samples(10, 0.8)
+    expect(condSamples(10, 0.3)).toEqual([0, 1, 0, 0, 1, 0, 0, 0, 1, 0]);
+    expect(condSamples(5, 1)).toEqual([1, 1, 1, 1, 1]);
+    expect(condSamples(5, 0)).toEqual([0, 0, 0, 0, 0]);
+    expect(condSamples(1, 0.5)).toEqual([1]);
+    for (const K of [1, 7, 10, 50]) for (const p of [0.1, 0.25, 0.5, 0.7, 0.9]) expect(condSamples(K, p).reduce((a, b) => a + b, 0)).toBe(Math.floor(p * K + 0.5));
+    // the network sees that pattern in cond_mask, for each window; the result says which samples were conditioned
+    const masks: number[][] = [];
+    const spy: NoiseModel = { async eps(x, _t, _c, m, B) { masks.push(Array.from(m as ArrayLike<number>).slice(0, B)); return new Float32Array(x.length); } };
+    const res = await predict(spy, { ...ctx, manifest: { ...ctx.manifest, mod_test: 0.5, cond_per: 'sample' } }, { windows: [{ observed }, { observed }], mode: 'predict', samples: 4, steps: 5, seed: 2 });
+    expect(masks.length).toBe(5);
+    for (const m of masks) expect(m).toEqual([1, 0, 1, 0, 1, 0, 1, 0]);
+    expect(res.condSamples).toEqual([1, 0, 1, 0]);
+    expect(res.condUsed).toEqual([1, 1]);
+    // per window (the default): every sample of a window shares its draw
+    masks.length = 0;
+    const win = await predict(spy, { ...ctx, manifest: { ...ctx.manifest, mod_test: 0.5 } }, { windows: [{ observed }, { observed }, { observed }], mode: 'predict', samples: 2, steps: 5, seed: 2 });
+    expect(win.condSamples).toBeNull();
+    expect(masks[0]).toEqual(win.condUsed.flatMap((u) => [u, u]));
   });
   it('sample() validates its inputs', async () => {
     const p = buildProblem(ctx, { observed }, 'predict', undefined);

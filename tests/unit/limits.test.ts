@@ -165,6 +165,7 @@ describe('manifests: each field checked, the error names the manifest and the fi
     ['joints renamed', (m) => { (m.joints as string[])[3] = 'Foot'; }, /field "joints" must be the h36m skeleton/],
     ['bytes', (m) => { m.bytes = -1; }, /field "bytes"/],
     ['mod_test NaN-ish', (m) => { m.mod_test = null; }, /field "mod_test"/],
+    ['cond_per unknown', (m) => { m.cond_per = 'batch'; }, /field "cond_per" must be "window" or "sample"/],
     ['group empty', (m) => { (m.groups as Record<string, number[]>).torso = []; }, /field "groups.torso"/],
   ];
   it.each(cases)('%s', (_n, mutate, re) => {
