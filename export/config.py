@@ -63,6 +63,8 @@ class TrainConfig:
     ckpt_every: int = 500
     restart: int = 0                     # a continued run: warm-up and milestones count from here
     init_from: str = ""                  # a continued run: the preset whose final checkpoint it starts from
+    lr_schedule: str = "step"            # "step": halvings at the milestones; "cosine": lr -> 0 at `iterations`
+    snr_gamma: float = 0.0               # > 0: min-SNR-gamma loss weights min(SNR, gamma) / SNR (Hang et al. 2023); 0: plain MSE
 
 
 @dataclass(frozen=True)
@@ -218,6 +220,21 @@ _register(Preset(
           "public/models/humaneva-web.json) for 10k iterations the way the reference's revised "
           "HumanEva-I configuration trains: the conditioning dropped for a whole batch with "
           "probability 0.2 (mod_train 0.8); lr 3e-4 after the warm-up, halved at +4k, +6k, +8k, +9k."))
+# Efficiency at equal CPU time (docs/training.md): short runs of the H36M web net from scratch, the
+# same seed, data stream and iterations, one lever changed each.
+_EFF = dict(iterations=4000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000, milestones=(), gamma=0.5,
+            mod_train=0.8, bf16=True, eval_every=1000, ckpt_every=500)
+for _name, _over, _what in (
+        ("h36m-eff-base", {}, "the h36m-web recipe's first 4k iterations (lr 1e-3 after a 500-iteration warm-up)"),
+        ("h36m-eff-minsnr", {"snr_gamma": 5.0}, "min-SNR-5 loss weights"),
+        ("h36m-eff-cosine", {"lr_schedule": "cosine"}, "cosine lr decay to 0 at 4k"),
+        ("h36m-eff-ema999", {"ema_beta": 0.999, "ema_start": 1000}, "EMA 0.999 from 1k (the base: 0.995 from 2k)"),
+        ("h36m-eff-batch128", {"batch": 128, "iterations": 2000, "eval_every": 500},
+         "batch 128 for half the iterations (the same samples seen)")):
+    _register(Preset(name=_name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+                     train=TrainConfig(**{**_EFF, **_over}), mod_test=1.0, default_steps=8, default_grid="signal",
+                     late_t=0, x0_clip=1.15, rigid="end",
+                     notes=f"Efficiency comparison, 4k iterations from scratch: {_what}."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
     train=TrainConfig(iterations=20, batch=8, eval_every=10, ckpt_every=10, eval_samples=2,

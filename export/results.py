@@ -39,7 +39,14 @@ def manifests(models: Path = MODELS) -> list[dict]:
 def _is_default(m: dict, r: dict) -> bool:
     return (r["sampler"] == m["default_sampler"] and r.get("grid", "uniform") == m.get("default_grid", "uniform")
             and r["steps"] == m["default_steps"] and r.get("x0_clip") == m.get("x0_clip")
-            and r.get("rigid", "off") == m.get("rigid", "off"))
+            and r.get("rigid", "off") == m.get("rigid", "off") and _cond(m, r) == _cond(m, {}))
+
+
+def _cond(m: dict, r: dict) -> str:
+    """How the row's samples were conditioned: mod_test per window (rows without the keys: the manifest's)
+    or as the share of each window's samples (cond_per sample)."""
+    per = r.get("cond_per", m.get("cond_per", "window") if "mod_test" not in r else "window")
+    return f"{r.get('mod_test', m.get('mod_test', 1.0)):g} per {per}"
 
 
 def _windows(r: dict) -> str:
@@ -71,6 +78,9 @@ def render(models: Path = MODELS) -> str:
         "PyTorch port of the reference sampler on the same ONNX file (docs/evaluation.md). Rigid: where the",
         "bones were held at the observed lengths (docs/sampling.md); BL50 / BL99 the bone-length error of",
         "the predicted frames, median and 99th percentile (\"–\": not measured by that row's run).",
+        "Conditioning: the probability that a window's sampling uses the network's conditioning (\"per",
+        "window\", the reference's mod_test), or the share of each window's samples that use it (\"per",
+        "sample\", docs/sampling.md).",
         "",
     ]
     by_ds: dict[str, list[dict]] = {}
@@ -96,9 +106,9 @@ def render(models: Path = MODELS) -> str:
             if not rows:
                 lines += ["No metric rows in its manifest.", ""]
                 continue
-            lines += ["| pipeline | sampler | grid | steps | x0 clip | rigid | windows | K | " + " | ".join(METRICS)
+            lines += ["| pipeline | sampler | grid | steps | x0 clip | rigid | conditioning | windows | K | " + " | ".join(METRICS)
                       + " | BL50 % | BL99 % | eval s | command |",
-                      "|---|---|---|---:|---:|---|---|---:|" + "---:|" * len(METRICS) + "---:|---:|---:|---|"]
+                      "|---|---|---|---:|---:|---|---|---|---:|" + "---:|" * len(METRICS) + "---:|---:|---:|---|"]
             for r in rows:
                 sampler = r["sampler"].upper() + (" (default)" if _is_default(m, r) else "")
                 clip = "off" if r.get("x0_clip") is None else f"{r['x0_clip']:g}"
@@ -106,7 +116,7 @@ def render(models: Path = MODELS) -> str:
                 earlier = " (earlier export)" if r.get("onnx_sha256", m["sha256"]) != m["sha256"] else ""
                 bl = " | ".join(f"{r[k]:.3f}" if k in r else "–" for k in ("BL50", "BL99"))
                 lines.append(f"| {_pipeline(r)}{earlier} | {sampler} | {r.get('grid', 'uniform')} | {r['steps']} | {clip} | "
-                             f"{r.get('rigid', 'off')} | {_windows(r)} | {r['samples']} | {vals} | {bl} | {r['seconds']:.0f} | `{r['command']}` |")
+                             f"{r.get('rigid', 'off')} | {_cond(m, r)} | {_windows(r)} | {r['samples']} | {vals} | {bl} | {r['seconds']:.0f} | `{r['command']}` |")
             lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 

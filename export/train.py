@@ -33,10 +33,27 @@ from .model import TransLinear, count_parameters
 def lr_at(it: int, preset: Preset) -> float:
     tc = preset.train
     it = it - tc.restart
-    lr = tc.lr * (tc.gamma ** sum(it >= m * tc.iters_per_epoch for m in tc.milestones))
+    if tc.lr_schedule == "cosine":
+        span = max(1, tc.iterations - tc.restart - tc.warmup)
+        lr = tc.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, max(0, it - tc.warmup) / span)))
+    elif tc.lr_schedule == "step":
+        lr = tc.lr * (tc.gamma ** sum(it >= m * tc.iters_per_epoch for m in tc.milestones))
+    else:
+        raise ValueError(f"unknown lr_schedule {tc.lr_schedule!r}; valid: step, cosine")
     if tc.warmup and 0 <= it < tc.warmup:
         lr *= (it + 1) / tc.warmup
     return lr
+
+
+def eps_loss(eps_hat: torch.Tensor, eps: torch.Tensor, t: torch.Tensor, ab: torch.Tensor, snr_gamma: float = 0.0) -> torch.Tensor:
+    """The eps MSE; with snr_gamma > 0 each sample weighted by min(SNR_t, gamma) / SNR_t (min-SNR-gamma
+    for an eps-predicting net, Hang et al. ICCV 2023: the low-noise steps, whose SNR is above gamma,
+    count less)."""
+    if snr_gamma <= 0:
+        return F.mse_loss(eps_hat, eps)
+    snr = ab[t] / (1 - ab[t])
+    w = torch.clamp(snr, max=snr_gamma) / snr
+    return (w * (eps_hat - eps).pow(2).flatten(1).mean(1)).mean()
 
 
 def ema_update(ema: torch.nn.Module, model: torch.nn.Module, it: int, preset: Preset) -> None:
@@ -328,7 +345,7 @@ def main(argv=None) -> int:
         y_t = q_sample(y0, t, ab, eps)
         with amp:
             eps_hat = fwd(y_t, t, cond, cond_mask)
-        loss = F.mse_loss(eps_hat.float(), eps)
+        loss = eps_loss(eps_hat.float(), eps, t, ab, tc.snr_gamma)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

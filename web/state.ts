@@ -285,3 +285,15 @@ export function timelineLength(t: Track | null, teach = false): number {
   if (!t) return 0;
   return t.samples || teach ? t.T - t.H + t.N : t.T;
 }
+
+/** The line under the view: how many samples, which one is highlighted, and which were conditioned (cond_per 'sample'). */
+export function selectionText(sm: { K: number; conditionedSamples?: number[] | null } | null | undefined, selected: number | null): string {
+  if (!sm) return 'Predict to see samples.';
+  const cs = sm.conditionedSamples;
+  if (selected !== null) {
+    const how = !cs ? '' : cs[selected] === 1 ? ' (conditioned on the observation)' : ' (free: held to the observation by the completion alone, for diversity)';
+    return `Sample #${selected + 1} of ${sm.K} highlighted${how}; click it again to clear.`;
+  }
+  const share = cs ? ` ${cs.filter((u) => u === 1).length} of them conditioned on the observation, the rest free for diversity.` : '';
+  return `${sm.K} samples.${share} Click a skeleton to highlight one.`;
+}

@@ -12,7 +12,7 @@ import { examplesFor } from './examples';
 import { sizeText } from './share';
 import { bindTeach } from './teach';
 import { exportVideo, recording } from './video';
-import { type AppState, type Layout, type Store, playhead, timelineLength } from './state';
+import { type AppState, type Layout, type Store, playhead, selectionText, timelineLength } from './state';
 
 const $ = <T extends HTMLElement = HTMLElement>(id: string): T => {
   const el = document.getElementById(id);
@@ -419,7 +419,7 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
         el.metrics.dataset.ade = String(e.ade);
         el.metrics.dataset.fde = String(e.fde);
       }
-      setText(el.selection, !sm ? 'Predict to see samples.' : s.selected !== null ? `Sample #${s.selected + 1} of ${sm.K} highlighted; click it again to clear.` : `${sm.K} samples. Click a skeleton to highlight one.`);
+      setText(el.selection, selectionText(sm, s.selected));
       el.cont.disabled = !sm || busy || s.editor.open;
       setText(el.cont, s.selected !== null ? `Continue #${s.selected + 1} +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s` : `Continue +${m ? (m.t_pred / m.fps).toFixed(0) : 2} s`);
       el.reset.disabled = !t || (!t.samples && t.continued === 0) || busy;
@@ -520,3 +520,4 @@ export function bindUi(store: Store, actions: Actions): { tick(): void } {
     },
   };
 }
+

@@ -17,6 +17,27 @@ def test_reference_like_schedule_warmup_and_halvings():
     assert lr_at(22_500, p) == pytest.approx(1e-3 / 16)
 
 
+def test_cosine_schedule_and_min_snr_weights():
+    import dataclasses
+    import torch
+    from export.diffusion import cosine_alpha_bar
+    from export.train import eps_loss
+    p = get_preset("h36m-eff-cosine")
+    assert lr_at(499, p) == pytest.approx(1e-3)
+    assert lr_at(500 + 1750, p) == pytest.approx(5e-4)            # half way through the decay
+    assert lr_at(3999, p) == pytest.approx(0.0, abs=1e-6)
+    bad = dataclasses.replace(p, train=dataclasses.replace(p.train, lr_schedule="linear"))
+    with pytest.raises(ValueError, match="lr_schedule"):
+        lr_at(0, bad)
+    ab = torch.tensor(cosine_alpha_bar(1000), dtype=torch.float32)
+    eps, hat = torch.zeros(2, 3, 4), torch.ones(2, 3, 4)
+    t = torch.tensor([10, 900])                                     # SNR far above 5, and far below
+    assert eps_loss(hat, eps, t, ab).item() == pytest.approx(1.0)
+    snr = (ab[10] / (1 - ab[10])).item()
+    assert snr > 5 and (ab[900] / (1 - ab[900])).item() < 5
+    assert eps_loss(hat, eps, t, ab, 5.0).item() == pytest.approx((5 / snr + 1) / 2, rel=1e-5)
+
+
 def test_continued_schedule_counts_from_its_restart():
     p = get_preset("h36m-web-2")
     assert p.train.restart == 23_000 and p.train.init_from == "h36m-web"

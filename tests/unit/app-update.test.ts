@@ -3,7 +3,7 @@ import { readdirSync, readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { describe, expect, it } from 'vitest';
 import type { DoneOut } from '../../web/protocol';
-import { type AppState, type Job, type Source, initialState } from '../../web/state';
+import { type AppState, type Job, type Source, initialState, selectionText } from '../../web/state';
 import { restPose } from '../../web/skeleton';
 import { trackFromSource } from '../../web/track';
 import { update } from '../../web/update';
@@ -90,6 +90,22 @@ describe('update: the job in flight', () => {
     expect(s.teach.open).toBe(false);
     expect(s.settings.reference).toBe(0); // a still pose has no real continuation
     expect(update(s, { type: 'source', source: rest, track: trackFromSource(rest, m) }).recent.pose).toBe(pose);
+  });
+});
+
+describe('the selection line', () => {
+  it('says which samples were conditioned when a model conditions a share of them (cond_per sample)', () => {
+    const base = ready();
+    let s = update(base, { type: 'job-started', job: job(base, 4) });
+    s = update(s, { type: 'job-done', id: 4, done: { ...done(4), condSamples: [1, 0] } });
+    const sm = s.track!.samples!;
+    expect(sm.conditionedSamples).toEqual([1, 0]);
+    expect(selectionText(sm, null)).toBe('2 samples. 1 of them conditioned on the observation, the rest free for diversity. Click a skeleton to highlight one.');
+    expect(selectionText(sm, 0)).toMatch(/^Sample #1 of 2 highlighted \(conditioned on the observation\)/);
+    expect(selectionText(sm, 1)).toMatch(/^Sample #2 of 2 highlighted \(free: held to the observation by the completion alone/);
+    // per window (every shipped H36M model): no note
+    expect(selectionText({ K: 10, conditionedSamples: null }, 3)).toBe('Sample #4 of 10 highlighted; click it again to clear.');
+    expect(selectionText(null, null)).toBe('Predict to see samples.');
   });
 });
 
