@@ -215,11 +215,14 @@ _register(Preset(
     train=TrainConfig(iterations=30_000, batch=64, lr=3e-4, warmup=300, iters_per_epoch=1000,
                       milestones=(4, 6, 8, 9), gamma=0.5, mod_train=0.8, bf16=True,
                       restart=20_000, init_from="humaneva-web", eval_every=2000, eval_windows_every=5),
-    mod_test=0.5, default_steps=10, late_t=0, x0_clip=1.15, rigid="end",
+    mod_test=0.5, cond_per="sample", default_steps=10, late_t=0, x0_clip=1.15, rigid="end",
     notes="humaneva-web continued from the shipped model alone (train --init-from "
           "public/models/humaneva-web.json) for 10k iterations the way the reference's revised "
           "HumanEva-I configuration trains: the conditioning dropped for a whole batch with "
-          "probability 0.2 (mod_train 0.8); lr 3e-4 after the warm-up, halved at +4k, +6k, +8k, +9k."))
+          "probability 0.2 (mod_train 0.8); lr 3e-4 after the warm-up, halved at +4k, +6k, +8k, +9k. "
+          "It samples half of each window's samples with the conditioning and half without (cond_per sample, "
+          "mod_test 0.5): on all 188 test windows that gives APD 5.77 at ADE 0.224, where the reference's "
+          "per-window draw gives APD 4.71 at ADE 0.351 (docs/sampling.md)."))
 # Efficiency at equal CPU time (docs/training.md): short runs of the H36M web net from scratch, the
 # same seed, data stream and iterations, one lever changed each.
 _EFF = dict(iterations=4000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000, milestones=(), gamma=0.5,

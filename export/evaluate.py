@@ -275,10 +275,8 @@ def write_manifest_row(model: Path, row: dict) -> None:
         new["first"] = row["first"]
     if row["rigid"] != "off":           # rows without the key were sampled without the projection
         new["rigid"] = row["rigid"]
-    if row.get("mod_test", man.get("mod_test")) != man.get("mod_test"):   # rows without it: the manifest's
-        new["mod_test"] = row["mod_test"]
-    if row.get("cond_per", "window") != "window":                           # rows without it: per window
-        new["cond_per"] = row["cond_per"]
+    # rows without them (older rows): the manifest's mod_test, per window
+    new.update({k: row[k] for k in ("mod_test", "cond_per") if k in row})
     new.update({k: row[k] for k in ("BL50", "BL99") if k in row})
     man["metrics"] = keep + [new]
     mp.write_text(json.dumps(man, indent=1) + "\n")

@@ -43,10 +43,11 @@ def _is_default(m: dict, r: dict) -> bool:
 
 
 def _cond(m: dict, r: dict) -> str:
-    """How the row's samples were conditioned: mod_test per window (rows without the keys: the manifest's)
-    or as the share of each window's samples (cond_per sample)."""
-    per = r.get("cond_per", m.get("cond_per", "window") if "mod_test" not in r else "window")
-    return f"{r.get('mod_test', m.get('mod_test', 1.0)):g} per {per}"
+    """How the row's samples were conditioned: mod_test per window or as the share of each window's samples
+    (cond_per sample); rows without the keys (made before cond_per existed): the manifest's mod_test, per window."""
+    if not r:                                   # the manifest's own setting
+        return f"{m.get('mod_test', 1.0):g} per {m.get('cond_per', 'window')}"
+    return f"{r.get('mod_test', m.get('mod_test', 1.0)):g} per {r.get('cond_per', 'window')}"
 
 
 def _windows(r: dict) -> str:

@@ -5,7 +5,7 @@
  * manifests' measured metric rows. Two rows compare only when they were
  * measured on the same windows the same way (samples, windows, every, first,
  * pipeline); first choice, each model at its own default settings (sampler,
- * grid, steps, x0 clip, rigid: what a user of each gets, so a distilled
+ * grid, steps, x0 clip, rigid, conditioning: what a user of each gets, so a distilled
  * student at 2 steps compares with its teacher at 8), else the same settings
  * for both, preferring the row nearest the model's defaults; then the app's pipeline ('ts'), then the
  * most windows. Nothing
@@ -14,7 +14,7 @@
 import type { Manifest, MetricRow } from './manifest';
 
 const PROTOCOL = ['samples', 'windows', 'every', 'first', 'pipeline'] as const;
-const SETTINGS = ['sampler', 'grid', 'steps', 'x0_clip', 'rigid'] as const;
+const SETTINGS = ['sampler', 'grid', 'steps', 'x0_clip', 'rigid', 'mod_test', 'cond_per'] as const;
 const ABSENT: Record<string, string> = { grid: 'uniform', pipeline: 'python', rigid: 'off', first: '0' };
 
 function keyOf(r: MetricRow, keys: readonly string[]): string {
@@ -24,9 +24,14 @@ function keyOf(r: MetricRow, keys: readonly string[]): string {
   }).join('|');
 }
 
+/** A row with its conditioning spelt out: rows without the keys (made before cond_per) used the manifest's mod_test, per window. */
+function conditioned(m: Manifest, r: MetricRow): MetricRow {
+  return { ...r, mod_test: r.mod_test ?? m.mod_test, cond_per: r.cond_per ?? 'window' };
+}
+
 /** How many of the row's settings are the manifest's own defaults (all of them: SETTINGS.length). */
 function defaultsMatched(m: Manifest, r: MetricRow): number {
-  const d = { sampler: m.default_sampler, grid: m.default_grid, steps: m.default_steps, x0_clip: m.x0_clip, rigid: m.rigid } as unknown as MetricRow;
+  const d = { sampler: m.default_sampler, grid: m.default_grid, steps: m.default_steps, x0_clip: m.x0_clip, rigid: m.rigid, mod_test: m.mod_test, cond_per: m.cond_per ?? 'window' } as unknown as MetricRow;
   return SETTINGS.filter((k) => keyOf(r, [k]) === keyOf(d, [k])).length;
 }
 
@@ -46,12 +51,12 @@ export function compareAde(m: Manifest, ref: Manifest): AdeComparison | null {
   const ok = (r: MetricRow) => Number.isFinite(r.ADE) && r.ADE > 0;
   const refAtDefaults = new Map<string, MetricRow>();
   const refSame = new Map<string, MetricRow>();
-  for (const r of (ref.metrics ?? []).filter(ok)) {
+  for (const r of (ref.metrics ?? []).filter(ok).map((x) => conditioned(ref, x))) {
     if (atDefaults(ref, r)) refAtDefaults.set(keyOf(r, PROTOCOL), r);
     refSame.set(keyOf(r, [...PROTOCOL, ...SETTINGS]), r);
   }
   const pairs: { row: MetricRow; refRow: MetricRow; rank: number }[] = [];
-  for (const r of (m.metrics ?? []).filter(ok)) {
+  for (const r of (m.metrics ?? []).filter(ok).map((x) => conditioned(m, x))) {
     const both = atDefaults(m, r) ? refAtDefaults.get(keyOf(r, PROTOCOL)) : undefined;
     if (both) pairs.push({ row: r, refRow: both, rank: 0 });
     const same = refSame.get(keyOf(r, [...PROTOCOL, ...SETTINGS]));

@@ -45,6 +45,16 @@ describe('compareAde', () => {
     expect(compareAde(other, ref)!.delta).toBeCloseTo(0.5 / 0.41 - 1, 12);
   });
 
+  it('compares at the conditioning each model samples with (rows without it: the manifest\'s mod_test, per window)', () => {
+    const ref = fake('ref', [row({ ADE: 0.22 }), row({ ADE: 0.35, cond_per: 'window' }), row({ ADE: 0.21, cond_per: 'sample', mod_test: 0.5 })], { mod_test: 0.5, cond_per: 'sample' });
+    const m = fake('m', [row({ ADE: 0.36, mod_test: 0.5 }), row({ ADE: 0.23, cond_per: 'sample', mod_test: 0.5 })], { mod_test: 0.5, cond_per: 'sample' });
+    const c = compareAde(m, ref)!;
+    expect([c.ade, c.refAde]).toEqual([0.23, 0.21]);
+    // the per-window row of m meets the per-window rows of ref (the keyless one is per window at the manifest's 0.5)
+    const w = compareAde(fake('m', [row({ ADE: 0.36, mod_test: 0.5, cond_per: 'window' })], { mod_test: 0.5, cond_per: 'sample' }), fake('ref', [row({ ADE: 0.35 })], { mod_test: 0.5 }))!;
+    expect([w.ade, w.refAde]).toEqual([0.36, 0.35]);
+  });
+
   it('does not compare rows on other windows, sample counts or grids', () => {
     const ref = fake('ref', [row({ windows: 4938, every: 1 })]);
     expect(compareAde(fake('m', [row({})]), ref)).toBeNull();
