@@ -230,8 +230,13 @@ function serviceWorker(): Plugin {
   };
 }
 
+/** The plain WebAssembly build's .wasm (what the worker reads from the app cache itself, web/worker.ts) and its sha256. */
+const ORT_WASM = 'ort-wasm-simd-threaded.wasm';
+const ORT_WASM_SHA256 = createHash('sha256').update(readFileSync(join(ORT_DIST, ORT_WASM))).digest('hex');
+
 export default defineConfig({
   root: ROOT,
+  define: { __HUMANMAC_ORT_WASM__: JSON.stringify({ file: ORT_WASM, sha256: ORT_WASM_SHA256 }) },
   base: './',
   publicDir: 'public',
   plugins: [ortRuntime(), examplesIndex(), contentSecurityPolicy(), serviceWorker()],

@@ -10,8 +10,10 @@
  *   ready (on the static host this includes the one reload the service worker
  *   needs for isolation);
  * - warm reload -> ready: the same profile reloads (model, runtime and shell
- *   cached); the time from the reload's navigation start to status "ready",
- *   and to the default example on screen;
+ *   cached) once the page has been at rest for --settle ms (default 2500: its
+ *   warm-up prediction, about 1 s after ready, is done; 0 reloads at once); the
+ *   time from the reload's navigation start to status "ready", and to the
+ *   default example on screen;
  * - link, cold profile -> samples drawn: a fresh profile opens a share link
  *   until its samples are on screen (the page's `link-samples-drawn` mark,
  *   set one frame after they were drawn), and -> model ready behind them.
@@ -19,7 +21,7 @@
  * Each cell is the median of --runs runs (default 3 cold, 5 warm). The machine's
  * load average is printed with the table: these are wall-clock times.
  *
- *   npm run bench:app [-- --runs 3 --no-build]
+ *   npm run bench:app [-- --runs 3 --warm 5 --settle 2500 --no-build]
  */
 import { spawn, spawnSync } from 'node:child_process';
 import { mkdtempSync, rmSync } from 'node:fs';
@@ -36,6 +38,7 @@ const argv = process.argv.slice(2);
 const opt = (k, d) => (argv.includes(k) ? Number(argv[argv.indexOf(k) + 1]) : d);
 const COLD = opt('--runs', 3);
 const WARM = opt('--warm', 5);
+const SETTLE = opt('--settle', 2500);
 
 if (!argv.includes('--no-build')) {
   const b = spawnSync(process.execPath, [join(ROOT, 'node_modules/vite/bin/vite.js'), 'build', '--logLevel', 'warn'], { cwd: ROOT, stdio: 'inherit' });
@@ -103,6 +106,7 @@ async function coldVisit(url, sw) {
 }
 
 async function warmReload(page) {
+  await page.waitForTimeout(SETTLE); // the page at rest (its warm-up prediction done), as a user reloads it
   await page.reload();
   await until(page, ['ready', 'error']);
   await page.waitForFunction(() => window.__load.example !== undefined, null, { timeout: 60_000, polling: 20 });
@@ -184,7 +188,7 @@ try {
   await preview.close();
 }
 const load1 = loadavg();
-console.log(`\napp load, headless Chromium, dist/ (median [runs]); load average ${load0[0].toFixed(1)} at the start, ${load1[0].toFixed(1)} at the end (${cpus().length} cores)`);
+console.log(`\napp load, headless Chromium, dist/ (median [runs]; warm reloads after ${SETTLE} ms at rest); load average ${load0[0].toFixed(1)} at the start, ${load1[0].toFixed(1)} at the end (${cpus().length} cores)`);
 const W = 34;
 for (const r of rows) {
   console.log(`\n${r.h.name} (crossOriginIsolated ${r.info.coi}, ${r.info.threads} WASM thread${r.info.threads > 1 ? 's' : ''})`);

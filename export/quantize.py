@@ -4,9 +4,12 @@
 
 - fp16: weights stored as float16 with a Cast to float32 after each (the graph
   computes in float32; onnxruntime folds the casts at load time). Half the size.
-- int8 (`--int8 dynamic`, the default and the shipped file): onnxruntime's dynamic
-  quantization (per-channel int8 weights, activations quantized at run time;
-  MatMulInteger), about a quarter the size.
+- int8 (`--int8 blocks`, the default and the shipped file): block-wise weight-only
+  int8 (a fp16 scale per 32 input rows of each output column), rebuilt as float32
+  weights by onnxruntime at load: half the fp16 size, fp32's accuracy and speed.
+- int8 `--int8 dynamic`: onnxruntime's dynamic quantization (per-channel int8
+  weights, activations quantized at run time; MatMulInteger), about a quarter the
+  size, faster, +6.3% ADE on H36M.
 - int8 `--int8 static`: onnxruntime's static QDQ quantization, calibrated on TRAINING windows:
   per-channel symmetric int8 weights and per-tensor uint8 activations for the
   weight matrix products (MatMul / Gemm with a constant weight; attention's
@@ -243,8 +246,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", required=True, help="public/models/<id>.onnx (fp32; regenerated from <id>.fp16.onnx when absent)")
     ap.add_argument("--dtypes", default="fp16,int8")
-    ap.add_argument("--int8", default="dynamic", choices=["dynamic", "static", "weights", "blocks"],
-                    help="int8 method: dynamic (the shipped file), static (QDQ, calibrated on training windows), "
+    ap.add_argument("--int8", default="blocks", choices=["dynamic", "static", "weights", "blocks"],
+                    help="int8 method: blocks (the shipped file), dynamic, static (QDQ, calibrated on training windows), "
                          "weights (weight-only QDQ), blocks (weight-only, a scale per --block input rows, folded to "
                          "float at load); docs/performance.md compares them")
     ap.add_argument("--block", type=int, default=32, help="rows per scale for --int8 blocks (default 32)")

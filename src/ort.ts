@@ -12,7 +12,7 @@ import type { NoiseModel } from './sampler';
 export interface OrtRuntime {
   InferenceSession: { create(bytes: Uint8Array, options?: OrtTypes.InferenceSession.SessionOptions): Promise<OrtTypes.InferenceSession> };
   Tensor: typeof OrtTypes.Tensor;
-  env?: { logLevel?: string; wasm?: { numThreads?: number; proxy?: boolean; wasmPaths?: unknown } };
+  env?: { logLevel?: string; wasm?: { numThreads?: number; proxy?: boolean; wasmPaths?: unknown; wasmBinary?: ArrayBufferLike | Uint8Array } };
 }
 
 export class ModelError extends Error {
@@ -129,6 +129,33 @@ export async function createNoiseModel(ort: OrtRuntime, bytes: Uint8Array, manif
     },
     release: () => session.release(),
   };
+}
+
+/** A whole ONNX model of 65 bytes: y = Identity(x), float [1] (opset 13). */
+const IDENTITY_ONNX = 'CAg6NwoQCgF4EgF5IghJZGVudGl0eRIBZ1oPCgF4EgoKCAgBEgQKAggBYg8KAXkSCgoICAESBAoCCAFCBAoAEA0=';
+
+export function identityModel(): Uint8Array {
+  return Uint8Array.from(atob(IDENTITY_ONNX), (c) => c.charCodeAt(0));
+}
+
+/**
+ * Starts onnxruntime before any model is known: one session of a 65-byte identity model (created, run,
+ * released) makes it compile its WebAssembly and start its thread pool with `choice`'s threads, which the
+ * first real session otherwise waits for. Returns y of x = [1.5] (1.5 when the runtime works).
+ */
+export async function startRuntime(ort: OrtRuntime, choice: BackendChoice): Promise<number> {
+  if (ort.env?.wasm && choice.backend !== 'cpu') ort.env.wasm.numThreads = choice.threads;
+  const s = await ort.InferenceSession.create(identityModel(), {
+    executionProviders: choice.executionProviders as OrtTypes.InferenceSession.ExecutionProviderConfig[],
+    logSeverityLevel: 3,
+    ...(choice.backend === 'cpu' ? { intraOpNumThreads: choice.threads } : {}),
+  });
+  try {
+    const out = await s.run({ x: new ort.Tensor('float32', new Float32Array([1.5]), [1]) });
+    return (out.y.data as Float32Array)[0];
+  } finally {
+    await s.release();
+  }
 }
 
 /** onnxruntime-web's settings for this app: its .wasm files from `wasmPaths`, no proxy worker (the caller is one), errors only. */

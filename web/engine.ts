@@ -2,7 +2,7 @@
  * The page's side of the inference worker: typed requests, promises for
  * answers, callbacks for progress. One worker for the page's lifetime.
  */
-import type { DoneOut, LoadMessage, LoadingOut, PredictMessage, ReadyOut, WorkerIn, WorkerOut } from './protocol';
+import type { DoneOut, LoadMessage, LoadingOut, PredictMessage, PrepareMessage, ReadyOut, WorkerIn, WorkerOut } from './protocol';
 
 export class Cancelled extends Error {
   constructor() {
@@ -33,6 +33,11 @@ export class Engine {
       this.fail(`the inference worker failed: ${e.message || 'could not start it'}`);
     };
     this.worker.onmessageerror = () => this.fail('the inference worker sent a message that could not be read');
+  }
+
+  /** Let the worker start its runtime before the model is known (web/worker.ts prepare). */
+  prepare(msg: Omit<PrepareMessage, 'type'>): void {
+    if (!this.broken) this.send({ type: 'prepare', ...msg });
   }
 
   private fail(message: string): void {

@@ -13,13 +13,17 @@ import { createApp, errorText } from './app';
 import { editorActive, editorDrag } from './editor';
 import { installTestHook } from './hook';
 import { openLink } from './links';
-import { describeModels, readModelIndex, useDefaultModel } from './models';
+import { describeModels, readModelIndex, threadsParam, useDefaultModel } from './models';
 import { playhead, timelineLength } from './state';
 import { bindUi } from './ui';
 import { View } from './view';
 
 const app = createApp();
 const { store } = app;
+const wantsWebGPU = () => 'gpu' in navigator && !!(navigator as Navigator & { gpu?: unknown }).gpu && app.params.get('webgpu') === '1';
+// the worker starts onnxruntime while the page sets itself up and reads the model index (not for a share
+// link: its samples are drawn first, and the runtime would take the cores they are drawn with)
+if (payloadFromUrl(location.href) === null) app.engine.prepare({ ortBase: new URL('ort/', app.baseUrl).href, wantWebGPU: wantsWebGPU(), cores: navigator.hardwareConcurrency || 1, threads: threadsParam(app.params) });
 const actions = createActions(app);
 let view: View | null = null;
 
@@ -63,7 +67,7 @@ installTestHook(app, () => view);
 async function init(): Promise<void> {
   const gpu = 'gpu' in navigator && !!(navigator as Navigator & { gpu?: unknown }).gpu;
   const models = await readModelIndex(app.baseUrl);
-  store.set({ models, hasWebGPU: gpu, wantWebGPU: gpu && app.params.get('webgpu') === '1' });
+  store.set({ models, hasWebGPU: gpu, wantWebGPU: wantsWebGPU() });
   const payload = payloadFromUrl(location.href);
   if (payload !== null) await openLink(app, payload, true);
   else await useDefaultModel(app);

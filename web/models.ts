@@ -30,7 +30,7 @@ export async function readModelIndex(baseUrl: string): Promise<ModelEntry[]> {
 }
 
 /** An explicit WASM thread count from ?threads=N; absent, the worker picks it from the cores (src/ort.ts wasmThreads). */
-function threadsParam(params: URLSearchParams): number | undefined {
+export function threadsParam(params: URLSearchParams): number | undefined {
   const n = Number(params.get('threads'));
   return Number.isInteger(n) && n > 0 ? n : undefined;
 }

@@ -48,7 +48,20 @@ export interface CancelMessage {
   id: number;
 }
 
-export type WorkerIn = LoadMessage | PredictMessage | CancelMessage;
+/**
+ * Sent once when the worker starts, before the page knows which model it loads: the worker starts the
+ * WebAssembly runtime meanwhile (the plain build's .wasm read from the app cache, the thread pool), so
+ * that a load then only makes its session. The same fields as a load's.
+ */
+export interface PrepareMessage {
+  type: 'prepare';
+  ortBase: string;
+  wantWebGPU: boolean;
+  cores?: number;
+  threads?: number;
+}
+
+export type WorkerIn = LoadMessage | PredictMessage | CancelMessage | PrepareMessage;
 
 export interface LoadingOut {
   status: 'loading';

@@ -39,7 +39,7 @@ export interface SwDeps {
 
 export const CACHE_PREFIX = 'humanmac-app-';
 /** The header a stored file carries its sha256 in (to reuse it in a later version). */
-const SHA_HEADER = 'X-Humanmac-Sha256';
+export const SHA_HEADER = 'X-Humanmac-Sha256';
 
 export const ISOLATION_HEADERS: Readonly<Record<string, string>> = Object.freeze({
   'Cross-Origin-Opener-Policy': 'same-origin',

@@ -4,12 +4,13 @@
  * The page never runs the network. One prediction at a time; a new request or
  * a cancel aborts the running one between steps.
  */
-import { ModelError, type OrtNoiseModel, type OrtRuntime, chooseBackend, configureWebRuntime, openNoiseModel, probeEnvironment, verifyModelBytes } from '../src/ort';
+import { ModelError, type OrtNoiseModel, type OrtRuntime, chooseBackend, configureWebRuntime, openNoiseModel, probeEnvironment, startRuntime, verifyModelBytes } from '../src/ort';
 import type { Manifest } from '../src/manifest';
 import { type ModelContext, modelContext, predict, warmUpPrediction } from '../src/predict';
 import { samplingConfig } from '../src/sampling';
 import { traceBuffers, traceRecorder } from '../src/trace';
-import type { LoadMessage, PredictMessage, WorkerIn, WorkerOut } from './protocol';
+import type { LoadMessage, PredictMessage, PrepareMessage, WorkerIn, WorkerOut } from './protocol';
+import { CACHE_PREFIX, SHA_HEADER } from './sw-core';
 
 declare const self: DedicatedWorkerGlobalScope;
 
@@ -22,6 +23,56 @@ const runtimes: { wasm?: Promise<OrtRuntime>; webgpu?: Promise<OrtRuntime> } = {
 function runtimeFor(backend: 'wasm' | 'webgpu'): Promise<OrtRuntime> {
   if (backend === 'webgpu') return (runtimes.webgpu ??= import('onnxruntime-web/webgpu') as unknown as Promise<OrtRuntime>);
   return (runtimes.wasm ??= import('onnxruntime-web/wasm') as unknown as Promise<OrtRuntime>);
+}
+
+/**
+ * The plain build's .wasm from the service worker's app cache, read here directly: through the service
+ * worker (as onnxruntime fetches it) the 14 MB take 0.2-1.1 s on a warm reload here, from Cache Storage
+ * about 50 ms, and compiling the bytes is faster than streaming them in. Only a copy stored with this
+ * build's sha256 (the service worker verified its bytes); else null, and onnxruntime fetches it itself.
+ */
+async function cachedWasm(ortBase: string): Promise<Uint8Array | null> {
+  try {
+    if (typeof caches === 'undefined') return null;
+    const url = new URL(__HUMANMAC_ORT_WASM__.file, ortBase).href;
+    for (const name of await caches.keys()) {
+      if (!name.startsWith(CACHE_PREFIX)) continue;
+      const hit = await (await caches.open(name)).match(url);
+      if (hit && hit.headers.get(SHA_HEADER) === __HUMANMAC_ORT_WASM__.sha256) return new Uint8Array(await hit.arrayBuffer());
+    }
+  } catch {
+    /* storage unavailable: onnxruntime fetches the file */
+  }
+  return null;
+}
+
+/** The runtime for a backend, configured; the WASM build gets its .wasm bytes from the app cache when they are there. */
+const configured: { wasm?: Promise<OrtRuntime> } = {};
+function runtimeReady(backend: 'wasm' | 'webgpu', ortBase: string): Promise<OrtRuntime> {
+  if (backend === 'webgpu') {
+    return runtimeFor('webgpu').then((rt) => {
+      configureWebRuntime(rt, ortBase);
+      return rt;
+    });
+  }
+  return (configured.wasm ??= runtimeFor('wasm').then(async (rt) => {
+    configureWebRuntime(rt, ortBase);
+    const bytes = await cachedWasm(ortBase);
+    if (bytes && rt.env?.wasm) rt.env.wasm.wasmBinary = bytes;
+    return rt;
+  }));
+}
+
+/** The runtime started ahead of the first load (`prepare`); settled (never rejected) once done or failed. */
+let prepared: Promise<void> = Promise.resolve();
+
+function prepare(msg: PrepareMessage): void {
+  prepared = (async () => {
+    const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
+    const choice = chooseBackend(env);
+    if (choice.backend !== 'wasm') return; // WebGPU starts with its model
+    await startRuntime(await runtimeReady('wasm', msg.ortBase), choice);
+  })().catch(() => undefined); // the load reports what is wrong
 }
 
 const CACHE_NAME = 'humanmac-models-v1';
@@ -152,8 +203,8 @@ async function load(msg: LoadMessage): Promise<void> {
   if (token !== loadToken) return;
   const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
   post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
-  const runtime = await runtimeFor(chooseBackend(env).backend === 'webgpu' ? 'webgpu' : 'wasm');
-  configureWebRuntime(runtime, msg.ortBase);
+  await prepared;
+  const runtime = await runtimeReady(chooseBackend(env).backend === 'webgpu' ? 'webgpu' : 'wasm', msg.ortBase);
   const m = await openNoiseModel(runtime, bytes, manifest, env);
   const choice = m.backend;
   if (token !== loadToken) {
@@ -244,6 +295,9 @@ self.onmessage = (e: MessageEvent<WorkerIn>) => {
       break;
     case 'predict':
       void run(msg);
+      break;
+    case 'prepare':
+      prepare(msg);
       break;
     case 'cancel':
       if (running && running.id === msg.id) running.ctrl.abort();

@@ -1,7 +1,7 @@
 /** src/ort.ts owns onnxruntime: runtime settings, feature detection, the WebGPU -> WebAssembly fallback; the warm-up (src/predict.ts). */
 import { describe, expect, it } from 'vitest';
 import * as ort from 'onnxruntime-web';
-import { configureWebRuntime, openNoiseModel, type OrtRuntime, probeEnvironment } from '../../src/ort';
+import { configureWebRuntime, identityModel, openNoiseModel, type OrtRuntime, probeEnvironment, startRuntime } from '../../src/ort';
 import { modelContext, warmUpPrediction } from '../../src/predict';
 import { timeGrid } from '../../src/schedule';
 import type { NoiseModel } from '../../src/sampler';
@@ -25,6 +25,28 @@ function failingGpu(asked: string[][]): OrtRuntime {
 }
 
 describe('onnxruntime ownership (src/ort.ts)', () => {
+  it('starts the runtime ahead of any model: one identity session with the chosen threads, run and released', async () => {
+    expect(Array.from(identityModel().slice(0, 2))).toEqual([8, 8]); // ir_version 8, a protobuf field 1 varint
+    const made: { threads?: number; released: boolean }[] = [];
+    const rt: OrtRuntime = {
+      Tensor: ort.Tensor,
+      env: { wasm: {} },
+      InferenceSession: {
+        async create(bytes, options) {
+          const s = await ort.InferenceSession.create(bytes, options);
+          const rec = { threads: rt.env!.wasm!.numThreads, released: false };
+          made.push(rec);
+          return Object.assign(Object.create(s), { run: s.run.bind(s), release: async () => { rec.released = true; await s.release(); } });
+        },
+      },
+    };
+    const y = await startRuntime(rt, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' });
+    expect(y).toBe(1.5);
+    expect(made).toEqual([{ threads: 1, released: true }]);
+    // a runtime that cannot start says so to the caller (the worker then lets the load report it)
+    const broken: OrtRuntime = { Tensor: ort.Tensor, InferenceSession: { create: () => Promise.reject(new Error('no SIMD')) } };
+    await expect(startRuntime(broken, { backend: 'wasm', executionProviders: ['wasm'], threads: 1, reason: 'test' })).rejects.toThrow('no SIMD');
+  });
   it('configures the web runtime: wasm paths, no proxy, errors only', () => {
     const rt = { ...failingGpu([]), env: { logLevel: 'warning', wasm: { proxy: true } as { proxy?: boolean; wasmPaths?: unknown } } };
     configureWebRuntime(rt, '/ort/');
