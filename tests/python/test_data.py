@@ -356,8 +356,10 @@ def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
     _, proto = humaneva_protocol
     sub = proto.subset(20)
     H = sub.cfg.t_his
-    s = predict_windows(OrtNet(model, 1), get_preset("humaneva-web"), sub.windows[:, :H], 4, 5, seed=3,
-                        batch_windows=3, mod_test=1.0)
+    import json
+    man = json.loads(model.with_suffix(".json").read_text())       # evaluate samples as the manifest says
+    s = predict_windows(OrtNet(model, 1), get_preset(man["training"]["preset"]), sub.windows[:, :H], 4, 5, seed=3,
+                        batch_windows=3, mod_test=man["mod_test"], cond_per=man.get("cond_per", "window"))
     whole = summarize([window_metrics(s[w, :, H:], sub.windows[w, H:], sub.mm_gt[w]) for w in range(len(s))])
     assert row["windows"] == len(sub.windows) == 10
     for k in ("APD", "ADE", "FDE", "MMADE", "MMFDE"):
