@@ -87,25 +87,40 @@ def to_int8_dynamic(src: Path, dst: Path) -> None:
         quantize_dynamic(str(opt), str(dst), weight_type=QuantType.QInt8, per_channel=True)
 
 
+def _weight_products(m) -> dict[str, bool]:
+    """The constant B of every MatMul / Gemm in `m`, by initializer name: True when it is stored
+    transposed (Gemm transB = 1, [out, in]), else False ([in, out])."""
+    inits = {i.name for i in m.graph.initializer}
+    out = {}
+    for n in m.graph.node:
+        if n.op_type in ("MatMul", "Gemm") and len(n.input) > 1 and n.input[1] in inits:
+            out[n.input[1]] = n.op_type == "Gemm" and any(a.name == "transB" and a.i == 1 for a in n.attribute)
+    return out
+
+
+def _save_with(m, dst: Path, initializers: list, first_nodes: list) -> None:
+    """`m` with its initializers replaced and `first_nodes` put before its own nodes, checked and saved."""
+    g = m.graph
+    del g.initializer[:]
+    g.initializer.extend(initializers)
+    nodes = list(g.node)
+    del g.node[:]
+    g.node.extend(first_nodes + nodes)
+    onnx.checker.check_model(m)
+    onnx.save(m, str(dst))
+
+
 def to_int8_weights(src: Path, dst: Path) -> None:
     """Weight-only int8: every MatMul / Gemm weight stored as per-output-channel symmetric int8 with a
     DequantizeLinear back to float32 (activations stay float). onnxruntime keeps the DequantizeLinear
     nodes unless the session sets session.disable_quant_qdq = 1, which folds them into float weights at
     load (then it runs at fp32 speed)."""
     import tempfile
-
-    from onnx import numpy_helper
     with tempfile.TemporaryDirectory() as tmp:
         m = onnx.load(str(_basic_optimized(src, Path(tmp))))
-    g = m.graph
-    inits = {i.name: i for i in g.initializer}
-    weights = {}
-    for n in g.node:
-        if n.op_type in ("MatMul", "Gemm") and len(n.input) > 1 and n.input[1] in inits:
-            trans_b = n.op_type == "Gemm" and any(a.name == "transB" and a.i == 1 for a in n.attribute)
-            weights[n.input[1]] = 0 if trans_b else 1      # the output-channel axis of B
+    weights = {k: 0 if t else 1 for k, t in _weight_products(m).items()}      # the output-channel axis of B
     new_inits, dqs = [], []
-    for i in g.initializer:
+    for i in m.graph.initializer:
         a = numpy_helper.to_array(i)
         if i.name not in weights or a.ndim != 2 or a.dtype != np.float32:
             new_inits.append(i)
@@ -117,13 +132,7 @@ def to_int8_weights(src: Path, dst: Path) -> None:
         new_inits += [numpy_helper.from_array(q, i.name + "__int8"), numpy_helper.from_array(scale, i.name + "__scale")]
         dqs.append(helper.make_node("DequantizeLinear", [i.name + "__int8", i.name + "__scale"], [i.name], axis=axis,
                                     name=i.name + "__dq"))
-    del g.initializer[:]
-    g.initializer.extend(new_inits)
-    nodes = list(g.node)
-    del g.node[:]
-    g.node.extend(dqs + nodes)
-    onnx.checker.check_model(m)
-    onnx.save(m, str(dst))
+    _save_with(m, dst, new_inits, dqs)
 
 
 def to_int8_blocks(src: Path, dst: Path, block: int = 32) -> None:
@@ -136,15 +145,9 @@ def to_int8_blocks(src: Path, dst: Path, block: int = 32) -> None:
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         m = onnx.load(str(_basic_optimized(src, Path(tmp))))
-    g = m.graph
-    inits = {i.name: i for i in g.initializer}
-    weights = {}
-    for n in g.node:
-        if n.op_type in ("MatMul", "Gemm") and len(n.input) > 1 and n.input[1] in inits:
-            trans_b = n.op_type == "Gemm" and any(a.name == "transB" and a.i == 1 for a in n.attribute)
-            weights[n.input[1]] = trans_b
+    weights = _weight_products(m)
     new_inits, nodes = [], []
-    for i in g.initializer:
+    for i in m.graph.initializer:
         a = numpy_helper.to_array(i)
         if i.name not in weights or a.ndim != 2 or a.dtype != np.float32:
             new_inits.append(i)
@@ -167,13 +170,7 @@ def to_int8_blocks(src: Path, dst: Path, block: int = 32) -> None:
                   helper.make_node("Cast", [k + "__scale16"], [k + "__scale"], to=onnx.TensorProto.FLOAT, name=k + "__casts"),
                   helper.make_node("Mul", [k + "__qf", k + "__scale"], [k + "__blocks"], name=k + "__mul"),
                   helper.make_node("Reshape", [k + "__blocks", k + "__shape"], [k], name=k + "__reshape")]
-    del g.initializer[:]
-    g.initializer.extend(new_inits)
-    rest = list(g.node)
-    del g.node[:]
-    g.node.extend(nodes + rest)
-    onnx.checker.check_model(m)
-    onnx.save(m, str(dst))
+    _save_with(m, dst, new_inits, nodes)
 
 
 def calibration_feeds(src: Path, man: dict, data=None, windows: int = 64, samples: int = 5, seed: int = 1234,
