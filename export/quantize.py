@@ -54,13 +54,7 @@ def to_fp16(src: Path, dst: Path, min_size: int = 1024) -> None:
                                           name=init.name + "__cast"))
         else:
             new_inits.append(init)
-    del g.initializer[:]
-    g.initializer.extend(new_inits)
-    nodes = list(g.node)
-    del g.node[:]
-    g.node.extend(casts + nodes)
-    onnx.checker.check_model(m)
-    onnx.save(m, str(dst))
+    _save_with(m, dst, new_inits, casts)
 
 
 def _basic_optimized(src: Path, tmp: Path) -> Path:
