@@ -225,19 +225,17 @@ _register(Preset(
           "per-window draw gives APD 4.71 at ADE 0.351 (docs/sampling.md)."))
 # Efficiency at equal CPU time (docs/training.md): short runs of the H36M web net from scratch, the
 # same seed, data stream and iterations, one lever changed each.
-_EFF = dict(iterations=4000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000, milestones=(), gamma=0.5,
+_EFF = dict(iterations=3000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000, milestones=(), gamma=0.5,
             mod_train=0.8, bf16=True, eval_every=1000, ckpt_every=500)
 for _name, _over, _what in (
-        ("h36m-eff-base", {}, "the h36m-web recipe's first 4k iterations (lr 1e-3 after a 500-iteration warm-up)"),
+        ("h36m-eff-base", {}, "the h36m-web recipe's first 3k iterations (lr 1e-3 after a 500-iteration warm-up)"),
         ("h36m-eff-minsnr", {"snr_gamma": 5.0}, "min-SNR-5 loss weights"),
-        ("h36m-eff-cosine", {"lr_schedule": "cosine"}, "cosine lr decay to 0 at 4k"),
-        ("h36m-eff-ema999", {"ema_beta": 0.999, "ema_start": 1000}, "EMA 0.999 from 1k (the base: 0.995 from 2k)"),
-        ("h36m-eff-batch128", {"batch": 128, "iterations": 2000, "eval_every": 500},
-         "batch 128 for half the iterations (the same samples seen)")):
+        ("h36m-eff-cosine", {"lr_schedule": "cosine"}, "cosine lr decay to 0 at 3k"),
+        ("h36m-eff-ema999", {"ema_beta": 0.999, "ema_start": 1000}, "EMA 0.999 from 1k (the base: 0.995 from 2k)")):
     _register(Preset(name=_name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
                      train=TrainConfig(**{**_EFF, **_over}), mod_test=1.0, default_steps=8, default_grid="signal",
                      late_t=0, x0_clip=1.15, rigid="end",
-                     notes=f"Efficiency comparison, 4k iterations from scratch: {_what}."))
+                     notes=f"Efficiency comparison, 3k iterations from scratch: {_what}."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
     train=TrainConfig(iterations=20, batch=8, eval_every=10, ckpt_every=10, eval_samples=2,

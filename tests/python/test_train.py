@@ -24,8 +24,8 @@ def test_cosine_schedule_and_min_snr_weights():
     from export.train import eps_loss
     p = get_preset("h36m-eff-cosine")
     assert lr_at(499, p) == pytest.approx(1e-3)
-    assert lr_at(500 + 1750, p) == pytest.approx(5e-4)            # half way through the decay
-    assert lr_at(3999, p) == pytest.approx(0.0, abs=1e-6)
+    assert lr_at(500 + 1250, p) == pytest.approx(5e-4)            # half way through the decay
+    assert lr_at(2999, p) == pytest.approx(0.0, abs=1e-6)
     bad = dataclasses.replace(p, train=dataclasses.replace(p.train, lr_schedule="linear"))
     with pytest.raises(ValueError, match="lr_schedule"):
         lr_at(0, bad)
