@@ -21,13 +21,26 @@ def load(ckpt_dir: Path) -> tuple[dict, list[dict], list[dict]]:
 
 
 def _train_config(preset_name: str, cfg: dict) -> dict:
+    """The preset's training config as it stands, with the run's command-line overrides (--bf16,
+    --batch, --iterations; runs older than the `overrides` key: the bf16 they ran with)."""
     import dataclasses
 
     from .config import get_preset
     try:
-        return dataclasses.asdict(get_preset(preset_name).train)
+        tc = dataclasses.asdict(get_preset(preset_name).train)
     except ValueError:
         return cfg["preset"]["train"]
+    over = cfg.get("overrides")
+    if over is None:
+        over = {"bf16": cfg["preset"]["train"]["bf16"]} if "bf16" in cfg.get("preset", {}).get("train", {}) else {}
+    return {**tc, **over}
+
+
+def _hardware(cfg: dict) -> str:
+    host = cfg.get("host") or platform.machine()
+    if cfg.get("device") == "cuda":
+        return f"{cfg.get('world_size', 1)} x {cfg.get('gpu') or 'GPU'} (host {host})"
+    return f"{host}, {cfg.get('threads') or 2} CPU threads, no GPU"
 
 
 def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
@@ -38,7 +51,7 @@ def record(ckpt_dir: Path, preset_name: str, notes: str = "") -> dict:
         "preset": preset_name,
         "iterations": last["it"],
         "wall_clock_hours": round(last["wall_h"], 3),
-        "hardware": f"{cfg.get('host') or platform.machine()}, 2 CPU cores (shared with development work), no GPU",
+        "hardware": _hardware(cfg),
         "threads": cfg.get("threads"),
         # the preset as it stands (a run resumed with a changed schedule records the final one;
         # config.json keeps the first start's)

@@ -281,7 +281,8 @@ def main(argv=None) -> int:
         say(f"resumed from {state_path} at iteration {it} ({wall / 3600:.2f} h so far)")
     elif rank == 0:
         write_run_config(ck, preset, count_parameters(model), world_size=world, device=device.type,
-                         effective_batch=tc.batch * world)
+                         effective_batch=tc.batch * world, overrides=overrides,
+                         gpu=torch.cuda.get_device_name(device) if cuda else None)
     model.to(device)
     ema.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=tc.lr)
