@@ -32,7 +32,9 @@ def _train_config(preset_name: str, cfg: dict) -> dict:
         return cfg["preset"]["train"]
     over = cfg.get("overrides")
     if over is None:
-        over = {"bf16": cfg["preset"]["train"]["bf16"]} if "bf16" in cfg.get("preset", {}).get("train", {}) else {}
+        first = cfg.get("preset")
+        first = first.get("train", {}) if isinstance(first, dict) else {}
+        over = {"bf16": first["bf16"]} if "bf16" in first else {}
     return {**tc, **over}
 
 

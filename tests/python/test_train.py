@@ -123,3 +123,23 @@ def test_record_lists_the_whole_chain_of_schedules(tmp_path):
                                                "lr": 1e-3, "warmup": 500,
                                                "milestones": [16_000, 19_000, 21_000, 22_000]}]
     assert "iterations 0-52000: the run of preset h36m-web-2" not in md    # the table says it right: 23000-52000
+
+
+def test_record_states_the_runs_own_overrides_and_hardware(tmp_path):
+    """A run's --bf16/--batch/--iterations and its device go into the record, not the preset's."""
+    from export.record import record
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.jsonl").write_text(json.dumps({"it": 500, "loss": 0.1, "lr": 1e-3, "it_s": 4.0, "wall_h": 0.03}) + "\n")
+    base = {"preset": {"name": "h36m-web", "model": {}, "train": {"bf16": True}}, "host": "x86_64", "threads": 2}
+    (run / "config.json").write_text(json.dumps({**base, "overrides": {"bf16": False, "batch": 128}}))
+    rec = record(run, "h36m-web")
+    assert rec["config"]["bf16"] is False and rec["config"]["batch"] == 128 and rec["config"]["iterations"] == 23_000
+    assert rec["hardware"] == "x86_64, 2 CPU threads, no GPU"
+    (run / "config.json").write_text(json.dumps({**base, "preset": {"name": "h36m-web", "model": {}, "train": {"bf16": False}}}))
+    assert record(run, "h36m-web")["config"]["bf16"] is False          # an older run: the bf16 it started with
+    (run / "config.json").write_text(json.dumps({**base, "overrides": {"iterations": 9000}, "device": "cuda",
+                                                 "world_size": 2, "gpu": "NVIDIA H100 80GB HBM3"}))
+    rec = record(run, "h36m-web")
+    assert rec["config"]["iterations"] == 9000 and rec["config"]["bf16"] is True
+    assert rec["hardware"] == "2 x NVIDIA H100 80GB HBM3 (host x86_64)"
