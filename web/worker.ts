@@ -66,9 +66,14 @@ function runtimeReady(backend: 'wasm' | 'webgpu', ortBase: string): Promise<OrtR
 /** The runtime started ahead of the first load (`prepare`); settled (never rejected) once done or failed. */
 let prepared: Promise<void> = Promise.resolve();
 
+/** What this worker's browser offers, for the settings a prepare or load message carries. */
+function environment(msg: Pick<PrepareMessage, 'wantWebGPU' | 'cores' | 'threads'>): ReturnType<typeof probeEnvironment> {
+  return probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
+}
+
 function prepare(msg: PrepareMessage): void {
   prepared = (async () => {
-    const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
+    const env = await environment(msg);
     const choice = chooseBackend(env);
     if (choice.backend !== 'wasm') return; // WebGPU starts with its model
     await startRuntime(await runtimeReady('wasm', msg.ortBase), choice);
@@ -201,7 +206,7 @@ async function load(msg: LoadMessage): Promise<void> {
   post({ status: 'loading', phase: 'download', loaded: 0, total: manifest.bytes });
   const { bytes, fromCache } = await fetchModel(msg.modelUrl, manifest, token);
   if (token !== loadToken) return;
-  const env = await probeEnvironment(self.navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }, msg.wantWebGPU, self.crossOriginIsolated, msg.cores, msg.threads);
+  const env = await environment(msg);
   post({ status: 'loading', phase: 'session', loaded: bytes.byteLength, total: bytes.byteLength });
   await prepared;
   const runtime = await runtimeReady(chooseBackend(env).backend === 'webgpu' ? 'webgpu' : 'wasm', msg.ortBase);
