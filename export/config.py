@@ -238,20 +238,23 @@ for _name, _over, _what in (
                      notes=f"Efficiency comparison, 3k iterations from scratch: {_what}."))
 # One GPU job (scripts/gpu-job.sh, docs/training.md): the paper's nets at the batch a GPU wants, a
 # cosine lr over as many iterations as the job's time allows (the script measures the rate and sets
-# --iterations), the web presets' sampling defaults. Not yet run on a GPU.
+# --iterations), min-SNR-5 loss weights (the efficiency table's best lever), the web presets'
+# sampling defaults. Not yet run on a GPU.
 _GPU = dict(batch=256, lr=5e-4, warmup=1000, iters_per_epoch=1000, milestones=(), lr_schedule="cosine",
-            mod_train=0.8, bf16=True, eval_every=5000, ckpt_every=1000)
+            snr_gamma=5.0, mod_train=0.8, bf16=True, eval_every=5000, ckpt_every=1000)
 _register(Preset(
     name="h36m-gpu", dataset=H36M, model=ModelConfig(512, 1024, 8, 8, 0.2),
     train=TrainConfig(iterations=40_000, **_GPU), mod_test=1.0, default_steps=8, default_grid="signal",
     late_t=0, x0_clip=1.15, rigid="end",
-    notes="The paper's H36M net trained by the GPU job: batch 256, lr 5e-4 cosine to 0 over the job's iterations."))
+    notes="The paper's H36M net trained by the GPU job: batch 256, lr 5e-4 cosine to 0 over the job's iterations, "
+          "min-SNR-5 loss weights."))
 _register(Preset(
     name="humaneva-gpu", dataset=HUMANEVA, model=ModelConfig(512, 1024, 4, 8, 0.2),
     train=TrainConfig(iterations=40_000, **{**_GPU, "eval_windows_every": 5}), mod_test=0.5, cond_per="sample",
     default_steps=10, default_grid="uniform", late_t=0, x0_clip=1.15, rigid="end",
     notes="The paper's HumanEva-I net trained by the GPU job: batch 256, lr 5e-4 cosine to 0 over the job's "
-          "iterations, mod_train 0.8; samples as humaneva-web-3 (half of each window's samples conditioned)."))
+          "iterations, min-SNR-5 loss weights, mod_train 0.8; samples as humaneva-web-3 (half of each window's "
+          "samples conditioned)."))
 _register(Preset(
     name="tiny-test", dataset=H36M, model=ModelConfig(32, 64, 2, 4, 0.0),
     train=TrainConfig(iterations=20, batch=8, eval_every=10, ckpt_every=10, eval_samples=2,
