@@ -44,7 +44,7 @@ def read_run(ck: Path) -> dict:
 
 def score_ema(ck: Path, preset, proto, every: int, K: int, seed: int = 1) -> dict:
     """The run's EMA net on every `every`th test window at the preset's sampling defaults."""
-    st = torch.load(ck / "last.pt", weights_only=False)
+    st = torch.load(ck / "last.pt", weights_only=False, map_location="cpu")   # a GPU run scores here too
     net = build(preset)
     net.load_state_dict(st["ema"])
     net.eval()

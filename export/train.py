@@ -379,7 +379,7 @@ def main(argv=None) -> int:
             pt.update(it=it, eval_s=round(time.time() - t0, 1), kind="curve")
             log.write(json.dumps(pt) + "\n"); log.flush()
             say(f"curve it {it}: ADE {pt['ADE']:.4f} FDE {pt['FDE']:.4f} ({pt['eval_s']} s)")
-            t_last = time.time()   # evaluation time is not training time
+            t_last += time.time() - t0   # evaluation time is not training time (nor lost from the rate)
     wall += time.time() - t_last
     save()
     say(f"stopped at iteration {it}; checkpoint {state_path}")
