@@ -23,15 +23,13 @@ from .data import BONE_LENGTHS, SKELETONS, load_protocol
 from .diffusion import clip_radius
 from .metrics import NAMES, summarize, window_metrics
 from .predict import predict_windows
+from .record import load as load_run
 from .train import build
 
 
 def read_run(ck: Path) -> dict:
     """What a run folder says of itself: preset, iteration, hours, it/s, late loss, curve."""
-    cfg = json.loads((ck / "config.json").read_text())
-    rows = [json.loads(l) for l in (ck / "log.jsonl").read_text().splitlines() if l.strip()]
-    loss = [r for r in rows if "loss" in r]
-    curve = [r for r in rows if r.get("kind") == "curve"]
+    cfg, loss, curve = load_run(ck)           # a resumed run's re-logged iterations counted once
     if not loss:
         raise ValueError(f"{ck}/log.jsonl has no loss rows")
     last_it = loss[-1]["it"]

@@ -62,13 +62,18 @@ def smooth_motion(N: int, C: int, seed: int, amp: float = 0.08) -> np.ndarray:
 _PROTOCOLS: dict = {}
 
 
-def _protocol(name: str):
-    from export.config import DATASETS
-    from export.data import load_protocol
+def require_data(name: str) -> None:
+    """Skip the test, naming the path looked for, when the data file of dataset `name` is missing."""
     path = data_dir() / FILES[name]
     if not path.is_file():
         pytest.skip(f"data file {path} not found: put {FILES[name]} in ../shared/data "
                     f"or set HUMANMAC_DATA to the folder that holds it")
+
+
+def _protocol(name: str):
+    from export.config import DATASETS
+    from export.data import load_protocol
+    require_data(name)
     if name not in _PROTOCOLS:
         _PROTOCOLS[name] = load_protocol(DATASETS[name])
     return _PROTOCOLS[name]

@@ -11,7 +11,7 @@ import zlib
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, require_data
 from export.data import (BONE_LENGTHS, FILES, H36M_PARENTS, H36M_TEST, H36M_TRAIN, HUMANEVA_PARENTS,
                          SKELETONS, DataError, TrainSampler, augment_batch, data_dir, load_npz,
                          multimodal_gt, to_model_space)
@@ -381,10 +381,7 @@ def test_evaluate_reproduces_the_manifests_rows(model_id, capsys):
     from export.evaluate import main as evaluate_main
     from export.fp32 import ensure_fp32
     man = json.loads((ROOT / "public" / "models" / f"{model_id}.json").read_text())
-    data_file = data_dir() / FILES[man["dataset"]]
-    if not data_file.is_file():                              # as the protocol fixtures skip
-        pytest.skip(f"data file {data_file} not found: put {FILES[man['dataset']]} in ../shared/data "
-                    f"or set HUMANMAC_DATA to the folder that holds it")
+    require_data(man["dataset"])
     # rows measured on this very file (rows that name another sha256 were measured on an earlier export)
     rows = [r for r in man["metrics"] if r["windows"] <= 60 and r.get("onnx_sha256", man["sha256"]) == man["sha256"]]
     assert rows, f"{model_id}.json has no row on a small subset to check"
