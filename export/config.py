@@ -45,7 +45,7 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    iterations: int = 781 * 500          # the reference: 500 epochs of 781 iterations
+    iterations: int = 781 * 1001         # the reference's H36M: 1001 epochs of 781 iterations (50000 windows / batch 64)
     batch: int = 64
     lr: float = 3e-4
     iters_per_epoch: int = 781
@@ -127,12 +127,12 @@ _register(Preset(
     notes="The reference's H36M configuration (about 28.4M parameters)."))
 _register(Preset(
     name="humaneva-paper", dataset=HUMANEVA, model=ModelConfig(512, 1024, 4, 8, 0.2),
-    train=TrainConfig(mod_train=1.0), mod_test=0.5,
-    notes="The reference's HumanEva-I configuration (about 14.5M parameters)."))
+    train=TrainConfig(iterations=781 * 501, mod_train=1.0), mod_test=0.5,
+    notes="The reference's HumanEva-I configuration (about 14.5M parameters, 501 epochs of 781 iterations)."))
 # Browser presets: a compact net that a laptop runs at interactive rates and
 # that trains on two CPU cores in hours. Deviations from the reference are in
 # the optimiser schedule only (warm-up, a larger lr and a faster decay, because
-# we train for ~1/20 of the reference's iterations); the loss, data protocol,
+# they train for about a ninth of the reference's iterations); the loss, data protocol,
 # schedule and sampler are the reference's.
 _register(Preset(
     name="h36m-web", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
@@ -150,14 +150,16 @@ _register(Preset(
 
 
 def _register_continued(name: str, parent: str, restart: int, iterations: int, lr: float,
-                        milestones: tuple[int, ...], default_steps: int, notes: str) -> None:
+                        milestones: tuple[int, ...], default_steps: int, notes: str,
+                        snr_gamma: float = 0.0, eval_every: int = 5000) -> None:
     """An H36M web run continued from `parent`'s checkpoint at `restart` (train.init_from): the same
-    net and recipe, a new schedule (lr after a 300-iteration warm-up, halved at restart + milestones k)."""
+    net and recipe (min-SNR loss weights where `snr_gamma` > 0), a new schedule (lr after a
+    300-iteration warm-up, halved at restart + milestones k)."""
     _register(Preset(
         name=name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
         train=TrainConfig(iterations=iterations, batch=64, lr=lr, warmup=300, iters_per_epoch=1000,
                           milestones=milestones, gamma=0.5, mod_train=0.8, bf16=True,
-                          restart=restart, init_from=parent, eval_every=5000),
+                          restart=restart, init_from=parent, eval_every=eval_every, snr_gamma=snr_gamma),
         mod_test=1.0, default_steps=default_steps, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end", notes=notes))
 
 
@@ -183,6 +185,11 @@ _register_continued(
     "h36m-web-3 continued from the shipped model alone (train --init-from public/models/h36m-web.json): "
     "the ONNX file's EMA weights as weights and EMA, a fresh Adam state, lr 1e-4 after the warm-up, "
     "halved at +10k, +14k, +17k and +19k. Needs no folder outside the repository.")
+_register_continued(
+    "h36m-web-6", "h36m-web-3", 90_000, 95_000, 1e-4, (3, 4), 8,
+    "h36m-web-5's restart from the shipped model alone with the one lever the efficiency table found: "
+    "min-SNR-5 loss weights. lr 1e-4 after the warm-up, halved at +3k and +4k, a curve point "
+    "every 1k iterations.", snr_gamma=5.0, eval_every=1000)
 _register(Preset(
     name="h36m-web-2step", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
@@ -239,7 +246,7 @@ for _name, _over, _what in (
 # One GPU job (scripts/gpu-job.sh, docs/training.md): the paper's nets at the batch a GPU wants, a
 # cosine lr over as many iterations as the job's time allows (the script measures the rate and sets
 # --iterations), min-SNR-5 loss weights (the efficiency table's best lever), the web presets'
-# sampling defaults. Not yet run on a GPU.
+# sampling defaults.
 _GPU = dict(batch=256, lr=5e-4, warmup=1000, iters_per_epoch=1000, milestones=(), lr_schedule="cosine",
             snr_gamma=5.0, mod_train=0.8, bf16=True, eval_every=5000, ckpt_every=1000)
 _register(Preset(

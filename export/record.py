@@ -81,12 +81,14 @@ def lineage(preset_name: str, loss: list[dict]) -> list[dict]:
         name = tc.init_from
     chain.reverse()                                           # oldest first
     hours = {r["it"]: r["wall_h"] for r in loss}
-    # each link ends where the next one restarts; the last, at the last logged iteration
+    # each link ends where the next one restarts; the last, at the last logged iteration. A log
+    # that came through a manifest is thinned: a link's hours are then its last row's at or before its end
     ends = [tc.restart for _, tc in chain[1:]] + [max(hours)]
     out, start = [], 0
     for (name, tc), end in zip(chain, ends):
+        last = max((it for it in hours if start < it <= end), default=None)
         out.append({"preset": name, "from": start, "to": end,
-                    "wall_clock_hours": round(hours[end], 3) if end in hours else None,
+                    "wall_clock_hours": round(hours[last], 3) if last is not None else None,
                     "lr": tc.lr, "warmup": tc.warmup,
                     "milestones": [m * tc.iters_per_epoch + tc.restart for m in tc.milestones]})
         start = end
@@ -118,7 +120,8 @@ def markdown(rec: dict) -> str:
                 "| preset | iterations | lr | warm-up | halved at | wall clock at its end |",
                 "|---|---|---:|---:|---|---:|",
                 *[f"| {l['preset']} | {l['from']}-{l['to']} | {l['lr']:g} | {l['warmup']} | "
-                  f"{', '.join(str(m) for m in l['milestones'])} | {l['wall_clock_hours']} h |"
+                  f"{', '.join(str(m) for m in l['milestones'])} | "
+                  f"{'–' if l['wall_clock_hours'] is None else str(l['wall_clock_hours']) + ' h'} |"
                   for l in rec["lineage"]], ""] if len(rec.get("lineage", [])) > 1 else []),
              f"- final training loss (mean of the last 10 log points): {rec['final_loss']}", ""]
     if rec["notes"]:

@@ -11,13 +11,16 @@
 # still comes back, with the EMA weights (fp16 state_dict) and the logs in it.
 # Needs python3 with torch, onnx, onnxruntime and onnxscript (the device image has them).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+here=$PWD
+from_caller() { case "$1" in /*|'') printf '%s' "$1" ;; *) printf '%s/%s' "$here" "$1" ;; esac; }
+DATA=$(from_caller "${DATA:-}"); OUT=$(from_caller "${OUT:-}"); WORK=$(from_caller "${WORK:-}")
+cd "$(dirname "$0")/.."                      # given paths are the caller's; the defaults are the repository's
 PRESET=${PRESET:-humaneva-gpu}
 MINUTES=${MINUTES:-9}
 DATA=${DATA:-.gpu-data}
 OUT=${OUT:-runs/gpu-out}
 BF16=${BF16:-on}
-EXPORT_S=${EXPORT_S:-60}                     # seconds kept for the export after training
+EXPORT_S=${EXPORT_S:-120}                    # seconds kept after training: the last curve point (on CPU) and the export
 PY=${PYTHON:-python3}
 export PYTHONUNBUFFERED=1
 start=$(date +%s)
@@ -34,18 +37,19 @@ print('torch', torch.__version__, 'onnx', onnx.__version__, 'onnxruntime', onnxr
 packed=0
 pack() {                                     # the package, whatever state it is in
   [ "$packed" = 1 ] && return
-  packed=1
+  rm -f "$pkg/$PRESET.onnx"                  # fp32 (4x the fp16 file): never packed, it is regenerated
   for f in "$work/probe.log" "$work/train.log" "$work/run/config.json" "$work/run/log.jsonl"; do
     [ -f "$f" ] && cp "$f" "$pkg/"
   done
   if [ ! -f "$pkg/$PRESET.fp16.onnx" ] && [ -f "$work/run/last.pt" ]; then
     "$PY" -c "import sys, torch
 st = torch.load(sys.argv[1], weights_only=False, map_location='cpu')
-torch.save({'it': st['it'], 'ema': {k: v.half() for k, v in st['ema'].items()}}, sys.argv[2])" \
+torch.save({'it': st['it'], 'ema': {k: v.half() if v.is_floating_point() else v for k, v in st['ema'].items()}}, sys.argv[2])" \
       "$work/run/last.pt" "$pkg/ema.fp16.pt" || true
   fi
   rm -f "$OUT"/job.tgz.part-*
   tar czf - -C "$work" "$PRESET" | split -b 15m - "$OUT/job.tgz.part-"
+  packed=1
   ls -l "$OUT"
 }
 trap 'rc=$?; if [ $rc -ne 0 ]; then echo "failed (exit $rc): packing what there is"; pack || true; fi' EXIT
@@ -76,6 +80,5 @@ cap=$(awk -v m="$MINUTES" -v e="$EXPORT_S" -v s="${STARTUP_S:-0}" -v used=$(( $(
 "$PY" -m export.record --ckpt-dir "$work/run" --preset "$PRESET" --out "$pkg/training-$PRESET.md" --json "$pkg/record.json"
 "$PY" -m export.onnx_export --preset "$PRESET" --ckpt "$work/run/last.pt" --out "$pkg/$PRESET.onnx" --record "$pkg/record.json"
 "$PY" -m export.quantize --model "$pkg/$PRESET.onnx" --dtypes fp16
-rm -f "$pkg/$PRESET.onnx"                    # the fp32 file is regenerated from the fp16 one (export.fp32)
-pack
+pack                                         # without the fp32 file: export.fp32 regenerates it from the fp16 one
 echo "done in $(( $(date +%s) - start )) s: cat job.tgz.part-* | tar xzf - (docs/training.md)"

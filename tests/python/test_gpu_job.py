@@ -13,16 +13,22 @@ import sys
 import tarfile
 
 import numpy as np
+import pytest
 import torch
 
 from test_train_dist import ROOT, synthetic_h36m
 
 
-def _job(tmp_path, **env):
+def _job(tmp_path, relative=False, **env):
+    """The job with its data, output and work folders in tmp_path: given as absolute paths from the
+    repository, or (relative) as paths relative to tmp_path, the caller's folder."""
     data, out = synthetic_h36m(tmp_path / "data"), tmp_path / "out"
-    e = {**os.environ, "PRESET": "tiny-test", "BF16": "off", "DATA": str(data), "OUT": str(out),
-         "WORK": str(tmp_path / "work"), "PYTHON": sys.executable, "OMP_NUM_THREADS": "1", **env}
-    r = subprocess.run(["bash", "scripts/gpu-job.sh"], cwd=ROOT, env=e, capture_output=True, text=True, timeout=600)
+    paths = ({"DATA": "data", "OUT": "out", "WORK": "work"} if relative else
+             {"DATA": str(data), "OUT": str(out), "WORK": str(tmp_path / "work")})
+    e = {**os.environ, "PRESET": "tiny-test", "BF16": "off", **paths, "PYTHON": sys.executable,
+         "OMP_NUM_THREADS": "1", **env}
+    r = subprocess.run(["bash", str(ROOT / "scripts" / "gpu-job.sh")], cwd=tmp_path if relative else ROOT, env=e,
+                       capture_output=True, text=True, timeout=600)
     parts = sorted(out.iterdir()) if out.is_dir() else []
     assert parts and all(p.name.startswith("job.tgz.part-") and p.stat().st_size <= 15 * 2**20 for p in parts), r.stdout
     with tarfile.open(fileobj=io.BytesIO(b"".join(p.read_bytes() for p in parts)), mode="r:gz") as tar:
@@ -56,17 +62,21 @@ def test_the_gpu_job_trains_exports_and_packs_its_result(tmp_path):
     assert eps.shape == (2, L, C) and np.isfinite(eps).all()
 
 
-def test_a_failed_export_still_returns_the_weights_and_logs(tmp_path):
-    """The export fails (a python that refuses export.onnx_export): the job exits non-zero, and the
-    package holds the trained EMA weights in fp16 and the logs."""
+@pytest.mark.parametrize("failing", ["export.onnx_export", "export.quantize"])
+def test_a_failed_export_still_returns_the_weights_and_logs(tmp_path, failing):
+    """A step after training fails (a python that refuses that module): the job exits non-zero, and
+    the package holds the trained EMA weights in fp16 and the logs, and never the fp32 file, which
+    the export has written when the quantisation fails (for the paper's net it alone would be 8
+    parts). The folders are given relative to the caller's folder, not the repository."""
     fake = tmp_path / "python"
-    fake.write_text(f'#!/usr/bin/env bash\n[[ " $* " == *" export.onnx_export "* ]] && '
-                    f'{{ echo "no exporter here" >&2; exit 3; }}\nexec {sys.executable} "$@"\n')
+    fake.write_text(f'#!/usr/bin/env bash\n[[ " $* " == *" {failing} "* ]] && '
+                    f'{{ echo "no {failing} here" >&2; exit 3; }}\nexec {sys.executable} "$@"\n')
     fake.chmod(0o755)
-    r, files = _job(tmp_path, MINUTES="1", ITERATIONS="20", PYTHON=str(fake))
+    r, files = _job(tmp_path, relative=True, MINUTES="1", ITERATIONS="20", PYTHON=str(fake))
     assert r.returncode != 0 and "failed (exit 3): packing what there is" in r.stdout
     assert {"ema.fp16.pt", "train.log", "config.json", "log.jsonl", "versions.txt", "record.json"} <= set(files)
-    assert "tiny-test.fp16.onnx" not in files
+    assert "tiny-test.fp16.onnx" not in files and "tiny-test.onnx" not in files
+    assert not (ROOT / "out").exists() and not (ROOT / "work").exists()
     st = torch.load(io.BytesIO(files["ema.fp16.pt"]), weights_only=False)
     run = torch.load(tmp_path / "work" / "tiny-test" / "run" / "last.pt", weights_only=False)
     assert st["it"] == 20 and set(st["ema"]) == set(run["ema"])

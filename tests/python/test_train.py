@@ -123,6 +123,14 @@ def test_record_lists_the_whole_chain_of_schedules(tmp_path):
                                                "lr": 1e-3, "warmup": 500,
                                                "milestones": [16_000, 19_000, 21_000, 22_000]}]
     assert "iterations 0-52000: the run of preset h36m-web-2" not in md    # the table says it right: 23000-52000
+    # a log thinned by a manifest (a continuation from the shipped file): each link's hours are its
+    # last row's before its end, and a link without any row says so instead of "None h"
+    thin = [rows[0], {**rows[1], "it": 22_400, "wall_h": 1.45}, rows[3]]
+    assert [l["wall_clock_hours"] for l in lineage("h36m-web-3", thin)] == [1.45, None, 3.6]
+    md = markdown({**record(run, "h36m-web-3"), "lineage": lineage("h36m-web-3", thin)})
+    table = [l for l in md.splitlines() if l.startswith("| h36m-web")]
+    assert table[1].endswith("| 37000, 43000, 47000, 50000 | – |") and table[0].endswith("| 1.45 h |")
+    assert not any("None" in l for l in table)
 
 
 def test_record_states_the_runs_own_overrides_and_hardware(tmp_path):
