@@ -20,6 +20,10 @@ const dir = join(root, 'cmu-bvh');
 const files = existsSync(dir) ? readdirSync(dir).filter((f) => f.endsWith('.bvh')).sort() : [];
 if (!files.length) console.warn(`fuzz-cmu: no BVH files in ${dir}; set HUMANMAC_DATA to the data folder to run these tests`);
 
+// The rule is per input (LIMIT_MS). The whole run's time is the machine's: the 3,000 CMU files took
+// 309 s on a 2-core AMD EPYC, past the tier's 300 s default, so these tests allow 20 minutes.
+const RUN_MS = 1_200_000;
+
 describe.skipIf(!files.length)('fuzz (data tier)', () => {
   it('3,000 mutated CMU BVH files', () => {
     const bases = files.map((f) => readFileSync(join(dir, f), 'utf8'));
@@ -29,13 +33,13 @@ describe.skipIf(!files.length)('fuzz (data tier)', () => {
     expect(c.tried).toBe(3000);
     expect(c.ok).toBeGreaterThan(100);
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 
   it('2,000 more mutated BVH files of our own', () => {
     const c = fuzz({ seed: 22, n: 2000, bases: bvhBases(), mutate: orKeep(mutateBvh), run: importRun, ownError: (e) => e instanceof BvhError, sane: saneImport, limitMs: LIMIT_MS });
     console.log(report('own BVH (data tier)', c));
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 
   it('4,000 mutated share links', () => {
     const man = tinyManifest();
@@ -43,5 +47,5 @@ describe.skipIf(!files.length)('fuzz (data tier)', () => {
     const c = fuzz({ seed: 23, n: 4000, bases, mutate: orKeep(mutateLink), run: (p) => decodeShare(p, man), ownError: (e) => e instanceof ShareError, sane: saneView, limitMs: LIMIT_MS });
     console.log(report('share links (data tier)', c));
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 });
