@@ -107,17 +107,21 @@ function studentTable(student: string, studentKey: string, teacherKey: string): 
   }
 }
 
-/** The in-app rows beside the sampler-only Chromium rows of the same configuration. */
+/** The student's id (`--student`), whose in-app rows compare with its own sampler-only rows. */
+let studentId: string | null = null;
+
+/** The in-app rows beside the sampler-only Chromium rows of the same model and configuration. */
 function appTable(): void {
   if (!inApp.length) return;
   console.log(`\nin the app (vite build + preview, headless Chromium, its default model and settings, ${inApp[0].backend} ${inApp[0].threads} thread(s)): click on Predict to the samples drawn, ms (ratio to the sampler-only Chromium row of the same configuration and threads)`);
   for (const r of inApp) {
     const k = configKey({ samples: r.K, steps: r.steps, sampler: r.sampler as BenchRow['sampler'], grid: r.grid as BenchRow['grid'] });
-    const same = r.model === basename(manPath, '.json');
-    const base = same ? rows.find((x) => x.runtime === `chromium-wasm-${r.threads}t` && rowKey(x) === k) : undefined;
+    const main = r.model === basename(manPath, '.json');
+    const same = main || r.model === studentId;
+    const base = same ? rows.find((x) => x.runtime === `chromium-wasm-${r.threads}t` && rowKey(x) === (main ? k : `${r.model} ${k}`)) : undefined;
     const ratio = base ? ` (${(r.click_to_drawn_ms / base.total_ms).toFixed(2)}x chromium-wasm-${r.threads}t ${base.total_ms.toFixed(0)} ms)`
       : same ? ' (no sampler-only row of this configuration: add it with --configs)' : ` (the app loaded ${r.model}, not ${basename(manPath, '.json')}: no ratio)`;
-    console.log(`${k.padStart(10)}  ${r.click_to_drawn_ms.toFixed(0).padStart(6)} ms${ratio}; the worker's own time ${r.worker_ms.toFixed(0)} ms: ${r.which}`);
+    console.log(`${k.padStart(10)}  ${r.click_to_drawn_ms.toFixed(0).padStart(6)} ms${ratio}; the worker's own time ${r.worker_ms.toFixed(0)} ms: ${r.which}${main ? '' : ` (${r.model})`}`);
   }
 }
 
@@ -134,6 +138,7 @@ async function main() {
   if (!flag('no-browser')) await browser(manPath, configs);
   const studentPath = opt('student');
   let student: { id: string; key: string; teacherKey: string } | null = null;
+  studentId = studentPath ? basename(resolve(studentPath), '.json') : null;
   if (studentPath) {
     const sm = JSON.parse(readFileSync(resolve(studentPath), 'utf8')) as { id: string; default_steps: number; default_grid?: string };
     const tm = JSON.parse(readFileSync(manPath, 'utf8')) as { default_steps: number; default_grid?: string };
@@ -148,6 +153,14 @@ async function main() {
       inApp.push(...(await appRows(ROOT, { reps: Number(opt('app-reps') ?? 5), settleMs: Number(opt('app-settle') ?? 2000) })));
     } catch (e) {
       process.stderr.write(`bench: the in-app run failed: ${e instanceof Error ? e.message : e}\n`);
+    }
+    if (student) {
+      // the same visits with the student chosen (?model=), on the same build
+      try {
+        inApp.push(...(await appRows(ROOT, { build: false, query: `model=${student.id}`, reps: Number(opt('app-reps') ?? 5), settleMs: Number(opt('app-settle') ?? 2000) })));
+      } catch (e) {
+        process.stderr.write(`bench: the in-app run of the student failed: ${e instanceof Error ? e.message : e}\n`);
+      }
     }
   }
   table();

@@ -83,6 +83,7 @@ class DistillConfig:
     switch_min: int = 10                 # switch targets held over the last M frames, M in switch_min..t_pred/2
     bf16: bool = False                   # bf16 autocast: 1.5x on a CPU with AMX, 7x slower without (AMD EPYC here)
     ckpt_every: int = 250
+    x0_from: int = 0                     # > 0: the student predicts x0 itself at t >= x0_from (model.TopX0TransLinear)
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,13 @@ _register(Preset(
     distill=DistillConfig(halvings=2, iterations=3000),
     notes="h36m-web-3 (8 DDIM steps on the signal grid) distilled progressively into 2 steps "
           "(8 -> 4 -> 2, export/distill.py): the same net, two network calls per prediction."))
+_register(Preset(
+    name="h36m-web-2step-x0", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
+    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+    distill=DistillConfig(halvings=2, iterations=3000, x0_from=900),
+    notes="h36m-web-2step with an x0 head at the top step (t >= 900, model.TopX0TransLinear): from pure noise "
+          "the student predicts x0 itself instead of through eps, whose x0 is 70x as sensitive there."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

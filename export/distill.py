@@ -13,6 +13,9 @@ The target is the x0 that makes a single DDIM step reach the teacher's x_t''
 known part of x_t carries (so the target is a function of x_t; see `teacher_target`); the loss is the student's x0 error on the
 frames and channels the completion at t'' leaves to the sample (the rest is overwritten there),
 weighted by max(SNR, 1) ("truncated SNR"). The student keeps the eps output of the ONNX contract.
+With `DistillConfig.x0_from` (preset h36m-web-2step-x0) the student predicts x0 itself at the steps
+t >= x0_from through a second head (model.TopX0TransLinear; started at a least-squares fit,
+`fit_x0_head`): there an eps net's x0 is 70x as sensitive as its eps.
 Each stage starts from the previous stage's student (the first from the teacher) and the next
 stage's teacher is this stage's EMA student.
 
@@ -23,7 +26,9 @@ parts following the window's own motion), with the probabilities of the preset's
 Kill it and start it again with the same arguments: it continues from `<ckpt-dir>/last.pt`
 (student, EMA, Adam state, stage, every random stream); the teacher always comes from the repository.
 Writes `<ckpt-dir>/log.jsonl` (loss per 50 iterations; ADE/FDE of the student on every 100th test
-window at each stage's end) and `<ckpt-dir>/stage<k>.pt` (each stage's EMA student).
+window at each stage's end), `<ckpt-dir>/stage<k>.pt` (each stage's EMA student) and, once the last
+stage ends, `<ckpt-dir>/student.pt` and `<ckpt-dir>/record.json` (the training record for
+`export.onnx_export --record`; the same command on a finished folder writes them again).
 """
 from __future__ import annotations
 
@@ -44,7 +49,7 @@ import torch
 from .config import DistillConfig, Preset, get_preset, preset_names, to_dict
 from .data import GROUPS, TrainSampler, load_protocol
 from .diffusion import TorchDCT, clip_radius, clip_x0, cosine_alpha_bar, pad_observation, time_grid
-from .model import TransLinear, count_parameters
+from .model import TopX0TransLinear, TransLinear, count_parameters
 
 
 def stage_grid(steps: int, grid: str, ab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -140,6 +145,44 @@ def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, 
         return (x2 - (s2 / s) * x) / (a2 - (s2 / s) * a)
 
 
+def fit_x0_head(student: TopX0TransLinear, teacher, st: Stepper, dct: TorchDCT, cfg, dc: DistillConfig,
+                grid: tuple, groups: dict, train, seed: int, batches: int = 16, ridge: float = 1e-2) -> float:
+    """Start the student's x0 head (model.TopX0TransLinear) at the least-squares fit of the first stage's
+    top-step targets (two teacher steps from pure noise) on the last layer's tokens, so the student
+    begins near the teacher there too. Its own random streams: the run's stay as they are.
+    Returns the fit's RMS error and the targets' RMS (what a head predicting 0 would miss by), DCT space."""
+    sampler = TrainSampler(train, cfg.n_frames, seed=seed + 7)
+    rng = np.random.default_rng([seed, 3])
+    g = torch.Generator().manual_seed(seed + 3)
+    seq, mid, prev = (torch.tensor(a) for a in grid)
+    was = student.training
+    student.eval()
+    H, Y = [], []
+    with torch.no_grad():
+        for _ in range(batches):
+            xb = sampler.batch(dc.batch)
+            B = xb.shape[0]
+            known, mask = problems(xb, cfg, dc, groups, rng)
+            y_known = dct.forward(torch.tensor(known, dtype=torch.float32))
+            mask_t = torch.tensor(mask, dtype=torch.float32)
+            cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
+            cm = torch.ones(B)
+            x = torch.randn(y_known.shape, generator=g)
+            t, tm, t2 = (torch.full((B,), int(a[-1])) for a in (seq, mid, prev))
+            Y.append(teacher_target(teacher, st, x, t, tm, t2, cond, cm, y_known, mask_t).reshape(-1, y_known.shape[-1]))
+            H.append(student.features(x, t, cond, cm).reshape(-1, student.cfg.d_model))
+    Hm = torch.cat(H).double()
+    Hm = torch.cat([Hm, torch.ones(len(Hm), 1, dtype=torch.float64)], 1)
+    Ym = torch.cat(Y).double()
+    A = Hm.T @ Hm
+    W = torch.linalg.solve(A + ridge * torch.eye(len(A), dtype=torch.float64) * A.diagonal().mean(), Hm.T @ Ym)
+    with torch.no_grad():
+        student.x0_out.weight.copy_(W[:-1].T.float())
+        student.x0_out.bias.copy_(W[-1].float())
+    student.train(was)
+    return float((Hm @ W - Ym).pow(2).mean().sqrt()), float(Ym.pow(2).mean().sqrt())
+
+
 def lr_at(it: int, dc: DistillConfig) -> float:
     """Linear warm-up, then cosine decay to 0 over the stage."""
     if it < dc.warmup:
@@ -233,8 +276,14 @@ def main(argv=None) -> int:
     g = torch.Generator().manual_seed(args.seed)
     torch.manual_seed(args.seed)                             # the student's dropout
     shipped = torch_from_onnx(onnx_path, preset)
-    student = copy.deepcopy(shipped).train()
-    ema = copy.deepcopy(shipped).requires_grad_(False)
+    if dc.x0_from:                                           # the teacher's weights, and an x0 head at the top
+        student = TopX0TransLinear(preset.model, cfg.n_pre, cfg.channels, ab_np, dc.x0_from)
+        missing, _ = student.load_state_dict(shipped.state_dict(), strict=False)
+        assert all(k.startswith("x0_out.") or k.startswith("eps_") for k in missing), missing
+        student.train()
+    else:
+        student = copy.deepcopy(shipped).train()
+    ema = copy.deepcopy(student).requires_grad_(False)
     teacher = copy.deepcopy(shipped).eval().requires_grad_(False)
     stage, it, wall = 0, 0, 0.0
     opt = torch.optim.Adam(student.parameters(), lr=dc.lr)
@@ -246,7 +295,10 @@ def main(argv=None) -> int:
                   file=sys.stderr)
             return 2
         stage, it, wall = s["stage"], s["it"], s["wall"]
-        student.load_state_dict(s["student"]); ema.load_state_dict(s["ema"]); teacher.load_state_dict(s["teacher"])
+        student.load_state_dict(s["student"]); ema.load_state_dict(s["ema"])
+        if "x0_out.weight" in s["teacher"]:                  # a later stage: the previous student teaches
+            teacher = copy.deepcopy(ema).eval().requires_grad_(False)
+        teacher.load_state_dict(s["teacher"])
         opt.load_state_dict(s["opt"])
         sampler.rng.bit_generator.state = s["np_rng"]
         prob_rng.bit_generator.state = s["prob_rng"]
@@ -266,6 +318,11 @@ def main(argv=None) -> int:
         radius = torch.tensor(clip_radius(man["parents"], man["bone_lengths"], float(man["x0_clip"])), dtype=torch.float32)
     st = Stepper(ab_np, dct, radius)
     groups = GROUPS[cfg.name]
+    if dc.x0_from and not state_path.exists():
+        rms, rms0 = fit_x0_head(student, teacher, st, dct, cfg, dc, grids[0], groups, train, args.seed)
+        ema.load_state_dict(student.state_dict())
+        print(f"x0 head at t >= {dc.x0_from}: least-squares start, RMS {rms:.4f} on the top step's targets "
+              f"(theirs {rms0:.4f})", flush=True)
     log = open(ck / "log.jsonl", "a")
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
@@ -350,7 +407,7 @@ def main(argv=None) -> int:
             print(f"stage {stage + 1}: {S} steps, ADE {pt['ADE']:.4f} FDE {pt['FDE']:.4f}", flush=True)
             t_last = time.time()
         # the next stage: this stage's EMA student teaches, and the student starts from it
-        teacher.load_state_dict(ema.state_dict())
+        teacher = copy.deepcopy(ema).eval().requires_grad_(False)
         student.load_state_dict(ema.state_dict())
         opt = torch.optim.Adam(student.parameters(), lr=dc.lr)
         stage, it = stage + 1, 0
@@ -361,6 +418,7 @@ def main(argv=None) -> int:
     done = stage >= len(grids)
     if done:
         torch.save({"ema": ema.state_dict(), "it": dc.iterations * dc.halvings, "wall": wall, "preset": preset.name}, ck / "student.pt")
+        (ck / "record.json").write_text(json.dumps(record(ck), indent=1) + "\n")
     print(f"{'finished' if done else 'stopped'}: stage {min(stage + 1, len(grids))}/{len(grids)}, "
           f"iteration {it}; checkpoint {state_path}", flush=True)
     return 0

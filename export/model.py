@@ -110,6 +110,11 @@ class TransLinear(nn.Module):
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: torch.Tensor,
                 cond_mask: torch.Tensor) -> torch.Tensor:
+        return self.out(self.features(x_t, t, cond, cond_mask))
+
+    def features(self, x_t: torch.Tensor, t: torch.Tensor, cond: torch.Tensor,
+                 cond_mask: torch.Tensor) -> torch.Tensor:
+        """The last layer's tokens [B, L, d], before the output head."""
         B = x_t.shape[0]
         emb = self.time_embed(timestep_embedding(t, self.cfg.d_model))
         emb = emb + cond_mask.to(emb.dtype)[:, None] * self.cond_embed(cond.reshape(B, -1))
@@ -122,7 +127,36 @@ class TransLinear(nn.Module):
                 h = block(h, emb)
             else:
                 h = block(h, emb) + skips.pop()
-        return self.out(h)
+        return h
+
+
+class TopX0TransLinear(TransLinear):
+    """A distilled student's net: TransLinear with a second output head that predicts x0 directly,
+    used at the steps t >= x0_from; there it returns the eps of that x0,
+    eps = (x_t - sqrt(ab_t) x0) / sqrt(1 - ab_t), so the ONNX contract (eps out) stays.
+
+    Why: at the top step (t = 991, sqrt(ab) = 0.014) an eps net's x0 = (x_t - sqrt(1 - ab) eps) / sqrt(ab)
+    turns an eps error into a 70x larger x0 error. A student must map pure noise to the teacher's
+    sample in one step, and through eps it cannot do so precisely (Salimans & Ho, ICLR 2022, sec. 4:
+    predict x, v or both instead). Below x0_from the eps head is the teacher's, unchanged. The
+    coefficients are buffers [T] gathered by t (eps = eps_x[t] x_t + eps_x0[t] x0 + eps_eps[t] eps_head),
+    so the file alone holds them (`export.onnx_export.torch_from_onnx`)."""
+
+    def __init__(self, cfg: ModelConfig, n_pre: int, channels: int, alpha_bar, x0_from: int):
+        super().__init__(cfg, n_pre, channels)
+        self.x0_out = nn.Linear(cfg.d_model, channels)
+        ab = torch.as_tensor(alpha_bar, dtype=torch.float64)
+        top = torch.arange(len(ab)) >= x0_from
+        s = (1 - ab).sqrt()
+        self.register_buffer("eps_x", torch.where(top, 1 / s, torch.zeros_like(s)).float())
+        self.register_buffer("eps_x0", torch.where(top, -ab.sqrt() / s, torch.zeros_like(s)).float())
+        self.register_buffer("eps_eps", (~top).double().float())
+
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: torch.Tensor,
+                cond_mask: torch.Tensor) -> torch.Tensor:
+        h = self.features(x_t, t, cond, cond_mask)
+        c = lambda b: b[t][:, None, None]                     # noqa: E731
+        return c(self.eps_x) * x_t + c(self.eps_x0) * self.x0_out(h) + c(self.eps_eps) * self.out(h)
 
 
 def count_parameters(m: nn.Module) -> int:

@@ -25,7 +25,8 @@ import torch
 
 from .config import Preset, get_preset, preset_names, to_dict
 from .data import BONE_LENGTHS, GROUPS, SKELETONS
-from .model import TransLinear, count_parameters
+from .diffusion import cosine_alpha_bar
+from .model import TopX0TransLinear, TransLinear, count_parameters
 
 INPUTS = ["x_t", "t", "cond", "cond_mask"]
 OUTPUTS = ["eps"]
@@ -82,7 +83,12 @@ def torch_from_onnx(path: Path, preset: Preset) -> TransLinear:
             inits[i.name[:-len("__fp16")]] = a.astype(np.float32)
         else:
             inits[i.name] = a
-    net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
+    if "x0_out.weight" in inits:                     # a distilled student's net (model.TopX0TransLinear)
+        w = np.asarray(inits["eps_eps"]) == 0
+        net = TopX0TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels,
+                               cosine_alpha_bar(len(w)), int(np.argmax(w)) if w.any() else len(w))
+    else:
+        net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
     sd = net.state_dict()
     missing = [k for k in sd if k not in inits]
     if missing:
@@ -140,8 +146,13 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
 
 
 def load_ema(preset: Preset, ckpt: Path) -> TransLinear:
-    net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
     st = torch.load(ckpt, weights_only=False, map_location="cpu")
+    if "x0_out.weight" in st["ema"]:                 # a distilled student (distill.x0_from)
+        w = st["ema"]["eps_eps"].numpy() == 0
+        net = TopX0TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels,
+                               cosine_alpha_bar(len(w)), int(np.argmax(w)))
+    else:
+        net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
     net.load_state_dict(st["ema"])
     return net.eval()
 

@@ -101,9 +101,11 @@ def render(models: Path = MODELS) -> str:
                                    f" ({m['params'] / 1e6:.1f}M parameters)")
             lines += [f"### {what}", ""]
             if m.get("fp32"):
-                lines += [f"fp32: the weights of {m['fp32']['from']} upcast (`{m['fp32']['command']}`; not committed).",
-                          "Rows marked \"earlier export\" were measured on the fp32 export before the fp16 rounding",
-                          f"(sha256 {m['fp32'].get('exported_sha256', '?')[:12]}...).", ""]
+                lines += [f"fp32: the weights of {m['fp32']['from']} upcast (`{m['fp32']['command']}`; not committed)."]
+                if m["fp32"].get("exported_sha256"):
+                    lines += ["Rows marked \"earlier export\" were measured on the fp32 export before the fp16 rounding",
+                              f"(sha256 {m['fp32']['exported_sha256'][:12]}...)."]
+                lines += [""]
             if not rows:
                 lines += ["No metric rows in its manifest.", ""]
                 continue

@@ -24,7 +24,7 @@ const have = existsSync(join(dir, CMU_CLIPS[0].file));
 if (!have) console.warn(`examples-cmu: no CMU BVH files in ${dir}; set HUMANMAC_DATA to the data folder to run these tests`);
 const ROOT = fileURLToPath(new URL('../..', import.meta.url));
 
-describe.skipIf(!have).each(['h36m-web', 'humaneva-web'])('%s on the CMU clips', (id) => {
+describe.skipIf(!have).each(['h36m-web', 'h36m-web-2step', 'humaneva-web'])('%s on the CMU clips', (id) => {
   const manifest = parseManifest(JSON.parse(readFileSync(join(ROOT, 'public', 'models', `${id}.fp16.json`), 'utf8')), `${id}.fp16.json`);
   const ix = JSON.parse(readFileSync(join(ROOT, 'public', 'examples', id, 'index.json'), 'utf8'));
 

@@ -139,10 +139,13 @@ export async function pngStats(page, png) {
 export const SHOTS = join(tmpdir(), 'humanmac-e2e');
 mkdirSync(SHOTS, { recursive: true });
 
-/** Launch Chromium, open the app and wait until the default model is ready. */
+/** The model the tests run on: the app's default, or `run.mjs --model <id>` (HUMANMAC_E2E_MODEL). */
+export const E2E_MODEL = process.env.HUMANMAC_E2E_MODEL || null;
+
+/** Launch Chromium, open the app and wait until the default model (or E2E_MODEL) is ready. */
 export async function openReadyApp(opts) {
   const app = await launch(opts);
-  await app.page.goto(appUrl());
+  await app.page.goto(appUrl(E2E_MODEL ? `model=${encodeURIComponent(E2E_MODEL)}` : ''));
   const status = await waitStatus(app.page, ['ready', 'error']);
   if (status !== 'ready') {
     await app.close();

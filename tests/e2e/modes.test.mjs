@@ -7,14 +7,21 @@
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { after, before, test } from 'node:test';
-import { SHOTS, byTest, openReadyApp, setField, waitStatus } from './lib.mjs';
+import { E2E_MODEL, SHOTS, byTest, openReadyApp, setField, waitStatus } from './lib.mjs';
 
 let app;
 let page;
 
+/** Steps of the control test: 20, or the model's own default when the run names a model (run.mjs --model). */
+let controlSteps = 20;
+
 before(async () => {
   app = await openReadyApp();
   page = app.page;
+  if (E2E_MODEL) {
+    assert.equal(await page.evaluate(() => window.__humanmac.model.id), E2E_MODEL);
+    controlSteps = Number(await page.locator(byTest('steps')).inputValue());
+  }
 });
 after(async () => {
   await app?.close();
@@ -127,7 +134,7 @@ test('switch: the end frames reach the drawn target pose', async () => {
 test('control: the chosen parts follow the reference (a sample), the rest is predicted', async () => {
   await setField(page, 'mode', 'predict');
   await setField(page, 'samples', 6);
-  await setField(page, 'steps', 20);
+  await setField(page, 'steps', controlSteps);
   await predict();
   await setField(page, 'mode', 'control');
   await page.check(byTest('parts-left_arm'));
@@ -161,7 +168,7 @@ test('control: the chosen parts follow the reference (a sample), the rest is pre
   const heldMean = r.held.reduce((a, x) => a + x.mean, 0) / r.held.length;
   const heldMax = Math.max(...r.held.map((x) => x.max));
   const freeMean = r.free.reduce((a, x) => a + x.mean, 0) / r.free.length;
-  console.log(`  control (${r.parts.join(' + ')} follow sample #3; K=${r.held.length}, 20 steps): controlled joints ${(heldMean * 100).toFixed(3)} cm from the reference on average (max ${(heldMax * 100).toFixed(2)} cm); free joints ${(freeMean * 100).toFixed(1)} cm (predicted anew)`);
+  console.log(`  control (${r.parts.join(' + ')} follow sample #3; K=${r.held.length}, ${controlSteps} steps): controlled joints ${(heldMean * 100).toFixed(3)} cm from the reference on average (max ${(heldMax * 100).toFixed(2)} cm); free joints ${(freeMean * 100).toFixed(1)} cm (predicted anew)`);
   assert.ok(heldMean < 0.01, `controlled parts drift ${(heldMean * 100).toFixed(2)} cm`);
   assert.ok(freeMean > heldMean, 'the rest is predicted, not copied');
 });

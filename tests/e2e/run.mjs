@@ -7,7 +7,9 @@
  *   node tests/e2e/run.mjs              app tests (tests/e2e/*.test.mjs except data)
  *   node tests/e2e/run.mjs --data       data tier: a real CMU BVH (tests/e2e/data.test.mjs)
  *   node tests/e2e/run.mjs --all        both
- *   options: --no-build (reuse dist/), --only <substring> (test files whose name contains it)
+ *   options: --no-build (reuse dist/), --only <substring> (test files whose name contains it),
+ *            --model <id> (the tests open the app on that model, ?model=<id>, instead of the default;
+ *            e.g. --only modes --model <a distilled student> measures its switch and control)
  * Any Content-Security-Policy violation reported in a page or worker during the
  * run (lib.mjs logs them to HUMANMAC_E2E_CSP_LOG) fails the run, even when
  * every test passed.
@@ -25,6 +27,7 @@ const VITE = join(ROOT, 'node_modules', 'vite', 'bin', 'vite.js');
 const argv = process.argv.slice(2);
 const flag = (f) => argv.includes(f);
 const only = argv.includes('--only') ? argv[argv.indexOf('--only') + 1] : null;
+const model = argv.includes('--model') ? argv[argv.indexOf('--model') + 1] : null;
 
 function freePort() {
   return new Promise((res, rej) => {
@@ -95,7 +98,7 @@ try {
   const t = spawn(process.execPath, ['--test', '--test-concurrency=1', '--test-reporter=spec', ...files], {
     cwd: ROOT,
     stdio: ['ignore', 'pipe', 'inherit'],
-    env: { ...process.env, HUMANMAC_E2E_URL: url, HUMANMAC_E2E_CSP_LOG: cspLog },
+    env: { ...process.env, HUMANMAC_E2E_URL: url, HUMANMAC_E2E_CSP_LOG: cspLog, ...(model ? { HUMANMAC_E2E_MODEL: model } : {}) },
   });
   let out = '';
   t.stdout.on('data', (d) => {

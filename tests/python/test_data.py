@@ -370,7 +370,7 @@ def test_evaluate_scores_batch_by_batch_as_the_whole_set(humaneva_protocol):
 
 
 @pytest.mark.data
-@pytest.mark.parametrize("model_id", ["h36m-web", "humaneva-web"])
+@pytest.mark.parametrize("model_id", ["h36m-web", "h36m-web-2step", "humaneva-web"])
 def test_evaluate_reproduces_the_manifests_rows(model_id, capsys):
     """The shipped manifests' measured rows come from `python -m export.evaluate` on the ONNX file:
     its cheap rows (at most 60 windows) are re-run here with their recorded command, and give the

@@ -106,8 +106,8 @@ def synthetic(tmp_path_factory):
     return synthetic_h36m(tmp_path_factory.mktemp("data"))
 
 
-def _run(args):
-    return distill_main(["--preset", "h36m-web-2step", "--teacher", str(ROOT / "public/models/h36m-web.json"),
+def _run(args, preset="h36m-web-2step"):
+    return distill_main(["--preset", preset, "--teacher", str(ROOT / "public/models/h36m-web.json"),
                          "--threads", "1", "--iterations", "3", "--no-curve", *args])
 
 
@@ -127,6 +127,10 @@ def test_a_stopped_distillation_resumes_to_the_same_student(tmp_path, synthetic)
     assert any(not torch.equal(a[k], t[k]) for k in a)
     rec = record(whole)
     assert rec["chain"] == [8, 4, 2] and rec["iterations"] == 6 and rec["distilled_from"]["steps"] == 8
+    assert json.loads((whole / "record.json").read_text()) == json.loads(json.dumps(rec))   # written at the end
+    (whole / "record.json").unlink()
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(whole)]) == 0                  # a finished folder: written again
+    assert json.loads((whole / "record.json").read_text())["iterations"] == 6
 
 
 def test_a_student_preset_must_match_its_teachers_sampler(tmp_path, synthetic, capsys):
@@ -137,3 +141,25 @@ def test_a_student_preset_must_match_its_teachers_sampler(tmp_path, synthetic, c
     assert distill_main(["--preset", "h36m-web-2step", "--teacher", str(bad), "--data", str(synthetic),
                          "--ckpt-dir", str(tmp_path / "run")]) == 2
     assert "10 steps cannot be halved 2 times" in capsys.readouterr().err
+
+
+def test_a_student_with_an_x0_head_starts_at_the_fit_and_resumes_through_its_second_stage(tmp_path, synthetic, capsys):
+    """h36m-web-2step-x0: the x0 head at the top starts at the least-squares fit of the top step's targets
+    (better than predicting 0 there), and a run stopped in its second stage, where the first stage's
+    student (with its head) teaches, ends on the same student."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(whole)], "h36m-web-2step-x0") == 0
+    out = capsys.readouterr().out
+    rms, rms0 = float(out.split("RMS ")[1].split()[0]), float(out.split("(theirs ")[1].split(")")[0])
+    assert 0 < rms < rms0                             # the fit explains the targets better than a head predicting 0
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split), "--stop-after", "4"], "h36m-web-2step-x0") == 0
+    st = torch.load(split / "last.pt", weights_only=False)
+    assert (st["stage"], st["it"]) == (1, 1) and "x0_out.weight" in st["teacher"]
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split)], "h36m-web-2step-x0") == 0
+    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
+    b = torch.load(split / "student.pt", weights_only=False)["ema"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert (a["eps_eps"][:900] == 1).all() and (a["eps_eps"][900:] == 0).all()
+    from export.model import TopX0TransLinear
+    from export.onnx_export import load_ema
+    assert isinstance(load_ema(get_preset("h36m-web-2step-x0"), whole / "student.pt"), TopX0TransLinear)

@@ -372,3 +372,53 @@ def test_reexport_keeps_metrics_only_for_the_same_file(tmp_path):
     mpath.write_text(json.dumps({**man, "sha256": "0" * 64}))                          # rows of another file
     assert export_main(["--preset", "tiny-test", "--random", "--out", str(out)]) == 0
     assert json.loads(mpath.read_text())["metrics"] == []
+
+
+# ------------------------------------------------ a student with an x0 head --
+
+
+def _x0_student(tiny_preset, x0_from=900):
+    from export.diffusion import cosine_alpha_bar
+    from export.model import TopX0TransLinear, randomize_
+    cfg = tiny_preset.dataset
+    return randomize_(TopX0TransLinear(tiny_preset.model, cfg.n_pre, cfg.channels, cosine_alpha_bar(1000), x0_from),
+                      seed=5, std=0.1).eval()
+
+
+def test_the_x0_head_gives_x0_at_the_top_and_the_eps_head_below(tiny_preset):
+    from export.diffusion import cosine_alpha_bar
+    from export.model import TransLinear
+    net = _x0_student(tiny_preset)
+    cfg = tiny_preset.dataset
+    plain = TransLinear(tiny_preset.model, cfg.n_pre, cfg.channels)
+    missing, unexpected = plain.load_state_dict(net.state_dict(), strict=False)
+    assert not missing and sorted(unexpected) == ["eps_eps", "eps_x", "eps_x0", "x0_out.bias", "x0_out.weight"]
+    f = _feeds(6, cfg.n_pre, cfg.channels, seed=2)
+    f["t"] = np.array([0, 452, 899, 900, 991, 999], dtype=np.int64)
+    eps = torch.from_numpy(_torch(net, f))
+    below = f["t"] < 900
+    assert torch.allclose(eps[below], torch.from_numpy(_torch(plain, f))[below], atol=1e-6)
+    ab = torch.tensor(cosine_alpha_bar(1000)[f["t"]], dtype=torch.float32)[:, None, None]
+    x = torch.from_numpy(f["x_t"])
+    with torch.no_grad():
+        x0 = net.x0_out(net.features(*(torch.from_numpy(f[k]) for k in ("x_t", "t", "cond", "cond_mask"))))
+    got = (x - (1 - ab).sqrt() * eps) / ab.sqrt()                  # the sampler's x0 from the eps it gets
+    assert torch.allclose(got[~below], x0[~below], atol=2e-3 * float(x0.abs().max()))
+    assert not torch.allclose(got[below], x0[below], atol=1e-2)
+
+
+def test_a_student_with_an_x0_head_exports_and_loads_back(tmp_path, tiny_preset):
+    from export.model import TopX0TransLinear
+    from export.onnx_export import export_onnx, torch_from_onnx
+    net = _x0_student(tiny_preset, x0_from=800)
+    path = tmp_path / "student.onnx"
+    export_onnx(net, tiny_preset, path)
+    cfg = tiny_preset.dataset
+    f = _feeds(5, cfg.n_pre, cfg.channels, seed=4)
+    f["t"] = np.array([10, 799, 800, 950, 991], dtype=np.int64)
+    got = _session(path).run(None, f)[0]
+    np.testing.assert_allclose(got, _torch(net, f), atol=1e-4)
+    back = torch_from_onnx(path, tiny_preset)
+    assert isinstance(back, TopX0TransLinear)
+    sd, sd2 = net.state_dict(), back.state_dict()
+    assert sd.keys() == sd2.keys() and all(torch.equal(sd[k], sd2[k]) for k in sd)

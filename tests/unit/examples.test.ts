@@ -10,7 +10,7 @@ import { modelDims } from '../../src/dims';
 
 const ROOT = join(__dirname, '..', '..');
 
-describe.each(['h36m-web', 'humaneva-web'])('examples of %s', (id) => {
+describe.each(['h36m-web', 'h36m-web-2step', 'humaneva-web'])('examples of %s', (id) => {
   const ix = JSON.parse(readFileSync(join(ROOT, 'public', 'examples', id, 'index.json'), 'utf8'));
   const man = parseManifest(JSON.parse(readFileSync(join(ROOT, 'public', 'models', `${id}.fp16.json`), 'utf8')), `${id}.fp16.json`);
   const { H, N } = modelDims(man);
