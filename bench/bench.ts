@@ -138,12 +138,12 @@ async function main() {
   if (!flag('no-browser')) await browser(manPath, configs);
   const studentPath = opt('student');
   let student: { id: string; key: string; teacherKey: string } | null = null;
-  studentId = studentPath ? basename(resolve(studentPath), '.json') : null;
   if (studentPath) {
     const sm = JSON.parse(readFileSync(resolve(studentPath), 'utf8')) as { id: string; default_steps: number; default_grid?: string };
     const tm = JSON.parse(readFileSync(manPath, 'utf8')) as { default_steps: number; default_grid?: string };
     const grid = (g?: string) => (g && g !== 'uniform' ? g.slice(0, 3) : '');
     student = { id: sm.id, key: `10x${sm.default_steps}${grid(sm.default_grid)}`, teacherKey: `10x${tm.default_steps}${grid(tm.default_grid)}` };
+    studentId = sm.id;
     for (const [rt, th] of [['web', '1'], ['web', '2'], ['node', '2']]) collect(tsx, [join('bench', 'node-run.ts'), rt, th, resolve(studentPath), student.key, observation], `student: node ${rt} ${th} thread(s)`, sm.id);
     if (!flag('no-browser')) await browser(resolve(studentPath), student.key, sm.id);
   }

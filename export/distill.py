@@ -146,7 +146,8 @@ def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, 
 
 
 def fit_x0_head(student: TopX0TransLinear, teacher, st: Stepper, dct: TorchDCT, cfg, dc: DistillConfig,
-                grid: tuple, groups: dict, train, seed: int, batches: int = 16, ridge: float = 1e-2) -> float:
+                grid: tuple, groups: dict, train, seed: int, batches: int = 16, ridge: float = 1e-2
+                ) -> tuple[float, float]:
     """Start the student's x0 head (model.TopX0TransLinear) at the least-squares fit of the first stage's
     top-step targets (two teacher steps from pure noise) on the last layer's tokens, so the student
     begins near the teacher there too. Its own random streams: the run's stay as they are.

@@ -150,7 +150,7 @@ class TopX0TransLinear(TransLinear):
         s = (1 - ab).sqrt()
         self.register_buffer("eps_x", torch.where(top, 1 / s, torch.zeros_like(s)).float())
         self.register_buffer("eps_x0", torch.where(top, -ab.sqrt() / s, torch.zeros_like(s)).float())
-        self.register_buffer("eps_eps", (~top).double().float())
+        self.register_buffer("eps_eps", (~top).float())
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: torch.Tensor,
                 cond_mask: torch.Tensor) -> torch.Tensor:

@@ -83,12 +83,7 @@ def torch_from_onnx(path: Path, preset: Preset) -> TransLinear:
             inits[i.name[:-len("__fp16")]] = a.astype(np.float32)
         else:
             inits[i.name] = a
-    if "x0_out.weight" in inits:                     # a distilled student's net (model.TopX0TransLinear)
-        w = np.asarray(inits["eps_eps"]) == 0
-        net = TopX0TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels,
-                               cosine_alpha_bar(len(w)), int(np.argmax(w)) if w.any() else len(w))
-    else:
-        net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
+    net = net_for(preset, inits)
     sd = net.state_dict()
     missing = [k for k in sd if k not in inits]
     if missing:
@@ -145,14 +140,20 @@ def manifest_for(preset: Preset, onnx_path: Path, params: int, training: dict, m
     return m
 
 
+def net_for(preset: Preset, weights) -> TransLinear:
+    """An empty net of the layout `weights` (a state_dict or the file's initializers) has: a distilled
+    student's (model.TopX0TransLinear, its x0 head from the step its eps_eps table turns 0) or TransLinear."""
+    cfg = preset.dataset
+    if "x0_out.weight" not in weights:
+        return TransLinear(preset.model, cfg.n_pre, cfg.channels)
+    top = np.asarray(weights["eps_eps"]) == 0
+    return TopX0TransLinear(preset.model, cfg.n_pre, cfg.channels, cosine_alpha_bar(len(top)),
+                            int(np.argmax(top)) if top.any() else len(top))
+
+
 def load_ema(preset: Preset, ckpt: Path) -> TransLinear:
     st = torch.load(ckpt, weights_only=False, map_location="cpu")
-    if "x0_out.weight" in st["ema"]:                 # a distilled student (distill.x0_from)
-        w = st["ema"]["eps_eps"].numpy() == 0
-        net = TopX0TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels,
-                               cosine_alpha_bar(len(w)), int(np.argmax(w)))
-    else:
-        net = TransLinear(preset.model, preset.dataset.n_pre, preset.dataset.channels)
+    net = net_for(preset, st["ema"])
     net.load_state_dict(st["ema"])
     return net.eval()
 
