@@ -275,6 +275,9 @@ export async function exportVideo(store: Store, progress: (sec: number | null, t
     await new Promise<void>((res) => setTimeout(res, Math.max(0, t0 + total * 1000 - performance.now())));
     cancelAnimationFrame(raf);
     playhead.frame = n - 1;
+    // the view draws the last frame on the next animation frame; the capture is asked for after that draw
+    recording.redraw = true;
+    await frame();
     track.requestFrame?.();
     await new Promise<void>((res) => setTimeout(res, 60));
     rec.stop();

@@ -110,18 +110,35 @@ test('Video downloads a playable WebM of the playback, as long as the timeline',
     video.src = `data:video/webm;base64,${b64}`;
     await once('loadedmetadata');
     const duration = video.duration;
-    video.currentTime = Math.max(0, duration - 0.15);
-    await once('seeked');
     const c = new OffscreenCanvas(video.videoWidth, video.videoHeight);
-    const g = c.getContext('2d');
-    g.drawImage(video, 0, 0);
-    const px = g.getImageData(0, 0, c.width, c.height).data;
-    let s = 0, s2 = 0, n = 0;
-    for (let i = 0; i < px.length; i += 16) { const y = 0.299 * px[i] + 0.587 * px[i + 1] + 0.114 * px[i + 2]; s += y; s2 += y * y; n++; }
-    return { duration, width: video.videoWidth, height: video.videoHeight, readyState: video.readyState, variance: s2 / n - (s / n) ** 2 };
+    const g = c.getContext('2d', { willReadFrequently: true });
+    // a frame's luminance variance and mean alpha; 'seeked' can fire before the decoded frame is presented on a
+    // loaded machine, so each seek waits for the presented frame (requestVideoFrameCallback, or 1 s) and is tried
+    // up to three times before the frame counts as blank
+    const look = async (time) => {
+      let r = null;
+      for (let attempt = 1; attempt <= 3; attempt++) {
+        const presented = new Promise((res) => { video.requestVideoFrameCallback?.(() => res()); setTimeout(res, 1000); });
+        video.currentTime = time;
+        await once('seeked');
+        await presented;
+        g.clearRect(0, 0, c.width, c.height);
+        g.drawImage(video, 0, 0);
+        const px = g.getImageData(0, 0, c.width, c.height).data;
+        let s = 0, s2 = 0, a = 0, n = 0;
+        for (let i = 0; i < px.length; i += 16) { const y = 0.299 * px[i] + 0.587 * px[i + 1] + 0.114 * px[i + 2]; s += y; s2 += y * y; a += px[i + 3]; n++; }
+        r = { time, attempt, variance: s2 / n - (s / n) ** 2, mean: s / n, alpha: a / n };
+        if (r.variance > 20) break;
+        time = Math.max(0, time - 0.01); // another seek target: the same frame, a fresh seek
+      }
+      return r;
+    };
+    const middle = await look(duration / 2);
+    const end = await look(Math.max(0, duration - 0.15));
+    return { duration, width: video.videoWidth, height: video.videoHeight, readyState: video.readyState, middle, end, variance: end.variance };
   }, Buffer.from(bytes).toString('base64'));
   await blank.close();
-  console.log(`  ${name}: ${(bytes.length / 1024).toFixed(0)} kB, ${codec}, ${clusters} cluster(s), ${stamps.length} frames, the last at ${lastStamp.toFixed(3)} s; Duration in the file ${fileDuration.toFixed(3)} s, in a <video> ${v.duration.toFixed(3)} s (${v.width}x${v.height}); expected ${expected.toFixed(2)} s (${t.frames} frames at ${t.fps} fps); recorded and saved in ${(ms / 1000).toFixed(1)} s; last frame's luminance variance ${v.variance.toFixed(0)}`);
+  console.log(`  ${name}: ${(bytes.length / 1024).toFixed(0)} kB, ${codec}, ${clusters} cluster(s), ${stamps.length} frames, the last at ${lastStamp.toFixed(3)} s; Duration in the file ${fileDuration.toFixed(3)} s, in a <video> ${v.duration.toFixed(3)} s (${v.width}x${v.height}); expected ${expected.toFixed(2)} s (${t.frames} frames at ${t.fps} fps); recorded and saved in ${(ms / 1000).toFixed(1)} s; frames at ${v.middle.time.toFixed(2)} s and ${v.end.time.toFixed(2)} s: luminance variance ${v.middle.variance.toFixed(0)} / ${v.end.variance.toFixed(0)}, mean ${v.middle.mean.toFixed(0)} / ${v.end.mean.toFixed(0)}, alpha ${v.middle.alpha.toFixed(0)} / ${v.end.alpha.toFixed(0)} (decode attempts ${v.middle.attempt} / ${v.end.attempt})`);
   assert.match(name, /\.webm$/);
   assert.match(codec ?? '', /^V_VP[89]$/);
   // MediaRecorder stamps frames with the wall clock at capture: the first and last captures can land a few hundred ms
@@ -133,7 +150,8 @@ test('Video downloads a playable WebM of the playback, as long as the timeline',
   assert.ok(Number.isFinite(v.duration) && Math.abs(v.duration - fileDuration) < 0.06, `<video> duration ${v.duration}`);
   assert.ok(v.width >= 320 && v.height >= 180, 'video size');
   assert.ok(v.readyState >= 2, 'a frame decoded at the end');
-  assert.ok(v.variance > 20, 'the frame shows the scene (not blank)');
+  assert.ok(v.middle.variance > 20, 'the middle frame shows the scene (not blank)');
+  assert.ok(v.end.variance > 20, 'the last frame shows the scene (not blank)');
   await page.screenshot({ path: join(SHOTS, 'video-done.png') });
   assert.deepEqual(errors, []);
 });

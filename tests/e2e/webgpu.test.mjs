@@ -41,6 +41,11 @@ test('WebGPU runs or falls back cleanly with the reason shown', async () => {
     return;
   }
   assert.ok(!disabled);
+  // software WebGPU (no GPU here) takes seconds per step, and its first run at a new batch size compiles the
+  // kernels again (about 100 s here): the batch is set before the switch, so the warm-up that follows the load
+  // runs at it and the prediction below reuses those kernels
+  await setField(page, 'steps', 4);
+  await setField(page, 'samples', 2);
   await toggle.check();
   const status = await waitStatus(page, ['ready', 'error'], 120_000);
   const backend = await page.locator(byTest('backend')).textContent();
@@ -53,13 +58,13 @@ test('WebGPU runs or falls back cleanly with the reason shown', async () => {
     assert.equal(name, 'wasm');
     assert.match(backend, /WebGPU (is not available|has no adapter|failed)/, 'the fallback says why');
   }
-  // software WebGPU (no GPU here) takes seconds per step: keep it small
-  await setField(page, 'steps', 4);
-  await setField(page, 'samples', 2);
+  const t0 = Date.now();
   await page.click(byTest('predict'));
-  assert.equal(await waitStatus(page, ['done', 'error'], 120_000), 'done', await page.locator(byTest('predict-error')).textContent());
+  // the prediction waits for the warm-up; a loaded CI machine gets 5 minutes for both
+  assert.equal(await waitStatus(page, ['done', 'error'], 300_000), 'done', await page.locator(byTest('predict-error')).textContent());
+  const wall = (Date.now() - t0) / 1000;
   const last = await page.evaluate(() => window.__humanmac.lastPrediction);
-  console.log(`  predicted on ${name}: K=${last.K}, ${last.steps} steps in ${(last.ms / 1000).toFixed(2)} s`);
+  console.log(`  predicted on ${name}: K=${last.K}, ${last.steps} steps in ${(last.ms / 1000).toFixed(2)} s (${wall.toFixed(1)} s from the click, the warm-up included)`);
   assert.deepEqual(app.errors, [], 'no console errors');
 });
 
