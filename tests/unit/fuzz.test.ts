@@ -15,6 +15,10 @@ import { tinyManifest } from './fixtures';
 import { LIMIT_MS, bvhBases, fuzz, importRun, mutateBvh, mutateLink, orKeep, report, saneImport, saneView } from './fuzz';
 import { synthView } from './share-synth';
 
+// the rule is per input (LIMIT_MS); the whole run's time is not: 1,600 BVH imports took 60.5 s in CI, past vitest's
+// default of 60 s (two test files run at once on 2 cores), so each run here gets 5 minutes
+const RUN_MS = 300_000;
+
 describe('fuzz (default tier)', () => {
   it('1,600 mutated BVH files: clean BvhError or a sane motion, each within 2 s', () => {
     const c = fuzz({ seed: 12, n: 1600, bases: bvhBases(), mutate: orKeep(mutateBvh), run: importRun, ownError: (e) => e instanceof BvhError, sane: saneImport, limitMs: LIMIT_MS });
@@ -23,7 +27,7 @@ describe('fuzz (default tier)', () => {
     expect(c.ok).toBeGreaterThan(50); // the mutations do not only break files
     expect(c.clean).toBeGreaterThan(500);
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 
   it('400 mutated share links: clean ShareError or a sane view, each within 2 s', () => {
     const man = tinyManifest();
@@ -34,7 +38,7 @@ describe('fuzz (default tier)', () => {
     expect(c.ok).toBeGreaterThan(0);
     expect(c.clean).toBeGreaterThan(200);
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 
   it('300 mutated motion JSON files: clean MotionJsonError or a sane clip, each within 2 s', () => {
     const clip = (fps: number, n: number): string => {
@@ -55,5 +59,5 @@ describe('fuzz (default tier)', () => {
     console.log(report('motion JSON (default tier)', c));
     expect(c.ok).toBeGreaterThan(10);
     expect([c.other, c.hangs, c.absurd]).toEqual([0, 0, 0]);
-  });
+  }, RUN_MS);
 });
