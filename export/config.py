@@ -84,6 +84,7 @@ class DistillConfig:
     bf16: bool = False                   # bf16 autocast: 1.5x on a CPU with AMX, 7x slower without (AMD EPYC here)
     ckpt_every: int = 250
     x0_from: int = 0                     # > 0: the student predicts x0 itself at t >= x0_from (model.TopX0TransLinear)
+    p_top: float = 0.0                   # share of a batch's rows at the top step (pure noise); the rest uniform over the steps
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,13 @@ _register(Preset(
     distill=DistillConfig(halvings=2, iterations=3000, x0_from=900),
     notes="h36m-web-2step with an x0 head at the top step (t >= 900, model.TopX0TransLinear): from pure noise "
           "the student predicts x0 itself instead of through eps, whose x0 is 70x as sensitive there."))
+_register(Preset(
+    name="h36m-web-2step-top", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
+    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+    distill=DistillConfig(halvings=2, iterations=3000, x0_from=900, p_top=0.5),
+    notes="h36m-web-2step-x0 with half of each batch's rows at the top step (p_top 0.5; 62.5 % there in all): "
+          "the top step is where the student misses, the lower steps are nearly exact."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

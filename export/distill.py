@@ -184,6 +184,17 @@ def fit_x0_head(student: TopX0TransLinear, teacher, st: Stepper, dct: TorchDCT, 
     return float((Hm @ W - Ym).pow(2).mean().sqrt()), float(Ym.pow(2).mean().sqrt())
 
 
+def draw_steps(S: int, B: int, p_top: float, g: torch.Generator) -> torch.Tensor:
+    """The student step (0 .. S-1, S-1 the top) each row of a batch trains: uniform, and with `p_top` > 0 a row
+    goes to the top step with that probability. The top step (pure noise to two teacher steps) is where a
+    student misses: the first stage's EMA student of h36m-web-2step-x0, on 12 held-out batches, missed the top
+    step's targets by an x0 MSE of half their spread, and each lower step by 0.3-1 % of it."""
+    j = torch.randint(0, S, (B,), generator=g)
+    if p_top > 0:
+        j = torch.where(torch.rand(B, generator=g) < p_top, torch.full_like(j, S - 1), j)
+    return j
+
+
 def lr_at(it: int, dc: DistillConfig) -> float:
     """Linear warm-up, then cosine decay to 0 over the stage."""
     if it < dc.warmup:
@@ -359,7 +370,7 @@ def main(argv=None) -> int:
             mask_t = torch.tensor(mask, dtype=torch.float32)
             cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
             cm = torch.ones(B)
-            j = torch.randint(0, S, (B,), generator=g)
+            j = draw_steps(S, B, dc.p_top, g)
             t, tm, t2 = seq[j], mid[j], prev[j]
             noise = torch.randn(y0.shape, generator=g)
             z0 = torch.randn(y0.shape, generator=g)

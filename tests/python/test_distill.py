@@ -12,7 +12,7 @@ import torch
 
 from export.config import H36M, DistillConfig, get_preset
 from export.diffusion import TorchDCT, cosine_alpha_bar, time_grid
-from export.distill import Stepper, main as distill_main, problems, record, stage_grid, teacher_target
+from export.distill import Stepper, draw_steps, main as distill_main, problems, record, stage_grid, teacher_target
 from export.data import GROUPS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -98,6 +98,19 @@ def test_problems_are_drawn_as_the_app_poses_them():
             np.testing.assert_allclose(known[b][:, ch], xb[b][:, ch], atol=1e-6)
         free = [3 * j for p, js in groups.items() if p not in held for j in js]
         assert (mask[b, H:][:, free] == 0).all()
+
+
+def test_steps_are_drawn_uniformly_or_with_a_share_at_the_top():
+    S, B = 4, 20_000
+    j0 = draw_steps(S, B, 0.0, torch.Generator().manual_seed(3))
+    assert torch.equal(j0, torch.randint(0, S, (B,), generator=torch.Generator().manual_seed(3)))  # the stream as before
+    counts = torch.bincount(j0, minlength=S).double() / B
+    assert torch.allclose(counts, torch.full((S,), 1 / S, dtype=torch.float64), atol=0.015)
+    j = draw_steps(S, B, 0.6, torch.Generator().manual_seed(3))
+    assert int(j.min()) >= 0 and int(j.max()) == S - 1
+    share = torch.bincount(j, minlength=S).double() / B
+    assert abs(float(share[-1]) - (0.6 + 0.4 / S)) < 0.015                  # the top: p_top, plus its uniform share
+    assert torch.allclose(share[:-1], torch.full((S - 1,), 0.4 / S, dtype=torch.float64), atol=0.015)
 
 
 @pytest.fixture(scope="module")
