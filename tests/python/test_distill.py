@@ -176,3 +176,24 @@ def test_a_student_with_an_x0_head_starts_at_the_fit_and_resumes_through_its_sec
     from export.model import TopX0TransLinear
     from export.onnx_export import load_ema
     assert isinstance(load_ema(get_preset("h36m-web-2step-x0"), whole / "student.pt"), TopX0TransLinear)
+
+
+def test_the_step_probe_reports_every_step_and_the_top_probe_trains_only_the_top(tmp_path, synthetic):
+    """export.distill_probe on synthetic data: `steps` gives one row per student step (the stage's grid,
+    the error over the targets' spread), and the teacher as its own student misses its two-step targets
+    (they are not its one-step results); `top` trains and keeps an EMA that loads back as the same net."""
+    from export.distill_probe import Probe, main as probe_main, step_errors
+    p = Probe("h36m-web-2step-x0", str(ROOT / "public/models/h36m-web.json"), str(synthetic))
+    p.dc = dataclasses.replace(p.dc, batch=8)
+    rows = step_errors(p, p.shipped, p.shipped, 1, batches=1)
+    assert [(r["t"], r["t_next"]) for r in rows] == [(452, 0), (658, 452), (831, 658), (991, 831)]
+    for r in rows:
+        assert r["x0_mse"] > 0 and r["spread"] > 0 and r["ratio"] == pytest.approx(r["x0_mse"] / r["spread"])
+    stage1 = tmp_path / "stage1.pt"
+    torch.save({"ema": p.shipped.state_dict()}, stage1)
+    out = tmp_path / "top.pt"
+    assert probe_main(["top", "--student", str(stage1), "--iterations", "2", "--batches", "1", "--out", str(out),
+                       "--data", str(synthetic), "--threads", "1"]) == 0
+    trained = torch.load(out, weights_only=False)["ema"]
+    moved = [k for k, v in trained.items() if v.is_floating_point() and not torch.equal(v, p.shipped.state_dict()[k])]
+    assert moved and trained.keys() == p.shipped.state_dict().keys()
