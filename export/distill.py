@@ -125,6 +125,22 @@ class Stepper:
         return self.dct.forward(mask * known + (1 - mask) * self.dct.inverse(y))
 
 
+def shipped_net(man_path: Path, man: dict, preset: Preset) -> torch.nn.Module:
+    """The shipped teacher's net, rebuilt from its ONNX file (the fp32 file, else the fp16 one)."""
+    from .fp32 import fp16_path
+    from .onnx_export import torch_from_onnx
+    onnx_path = man_path.parent / man["onnx"]
+    return torch_from_onnx(onnx_path if onnx_path.is_file() else fp16_path(onnx_path), preset)
+
+
+def stepper_for(man: dict, ab: np.ndarray, dct: TorchDCT) -> Stepper:
+    """The teacher's sampler steps: DDIM with the manifest's x0 clip (if any)."""
+    radius = None
+    if man.get("x0_clip") is not None:
+        radius = torch.tensor(clip_radius(man["parents"], man["bone_lengths"], float(man["x0_clip"])), dtype=torch.float32)
+    return Stepper(ab, dct, radius)
+
+
 def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, z=None) -> torch.Tensor:
     """The x0 whose single DDIM step t -> t'' lands on the teacher's two steps t -> t' -> t''.
 
@@ -187,8 +203,8 @@ def fit_x0_head(student: TopX0TransLinear, teacher, st: Stepper, dct: TorchDCT, 
 def draw_steps(S: int, B: int, p_top: float, g: torch.Generator) -> torch.Tensor:
     """The student step (0 .. S-1, S-1 the top) each row of a batch trains: uniform, and with `p_top` > 0 a row
     goes to the top step with that probability. The top step (pure noise to two teacher steps) is where a
-    student misses: the first stage's EMA student of h36m-web-2step-x0, on 12 held-out batches, missed the top
-    step's targets by an x0 MSE of half their spread, and each lower step by 0.3-1 % of it."""
+    student misses: the first stage's EMA student of h36m-web-2step-x0 missed the top step's targets by an x0
+    MSE of 0.47 of their spread, and each lower step by 0.3-1 % of it (export.distill_probe steps)."""
     j = torch.randint(0, S, (B,), generator=g)
     if p_top > 0:
         j = torch.where(torch.rand(B, generator=g) < p_top, torch.full_like(j, S - 1), j)
@@ -253,16 +269,11 @@ def main(argv=None) -> int:
         dc = dataclasses.replace(dc, iterations=args.iterations)
     if args.threads:
         torch.set_num_threads(args.threads)
-    from .onnx_export import torch_from_onnx
-    from .fp32 import fp16_path
     man_path = Path(args.teacher)
     man = json.loads(man_path.read_text())
     if man.get("dataset") != preset.dataset.name:
         print(f"error: {man_path} is a {man.get('dataset')} model; {preset.name} is {preset.dataset.name}", file=sys.stderr)
         return 2
-    onnx_path = man_path.parent / man["onnx"]
-    if not onnx_path.is_file():
-        onnx_path = fp16_path(onnx_path)
     cfg = preset.dataset
     teacher_steps = int(man["default_steps"])
     chain = [teacher_steps // 2 ** k for k in range(dc.halvings + 1)]
@@ -287,7 +298,7 @@ def main(argv=None) -> int:
     prob_rng = np.random.default_rng([args.seed, 2])
     g = torch.Generator().manual_seed(args.seed)
     torch.manual_seed(args.seed)                             # the student's dropout
-    shipped = torch_from_onnx(onnx_path, preset)
+    shipped = shipped_net(man_path, man, preset)
     if dc.x0_from:                                           # the teacher's weights, and an x0 head at the top
         student = TopX0TransLinear(preset.model, cfg.n_pre, cfg.channels, ab_np, dc.x0_from)
         missing, _ = student.load_state_dict(shipped.state_dict(), strict=False)
@@ -325,10 +336,8 @@ def main(argv=None) -> int:
             "chain": chain, "params": count_parameters(student), "seed": args.seed,
             "host": platform.processor() or platform.machine(), "threads": torch.get_num_threads()}, indent=1))
     dct = TorchDCT(cfg.n_frames, cfg.n_pre)
-    radius = None
-    if man.get("x0_clip") is not None:
-        radius = torch.tensor(clip_radius(man["parents"], man["bone_lengths"], float(man["x0_clip"])), dtype=torch.float32)
-    st = Stepper(ab_np, dct, radius)
+    st = stepper_for(man, ab_np, dct)
+    radius = st.radius
     groups = GROUPS[cfg.name]
     if dc.x0_from and not state_path.exists():
         rms, rms0 = fit_x0_head(student, teacher, st, dct, cfg, dc, grids[0], groups, train, args.seed)

@@ -28,40 +28,28 @@ import torch
 
 from .config import get_preset
 from .data import GROUPS, TrainSampler, load_protocol
-from .diffusion import TorchDCT, clip_radius, cosine_alpha_bar, pad_observation
-from .distill import Stepper, problems, stage_grid, teacher_target
-from .model import TopX0TransLinear, TransLinear
+from .diffusion import TorchDCT, cosine_alpha_bar, pad_observation
+from .distill import problems, shipped_net, stage_grid, stepper_for, teacher_target
+from .onnx_export import load_ema
 
 
 class Probe:
     """A student preset's sampler pieces and its shipped teacher, as export/distill.py builds them."""
 
     def __init__(self, preset_name: str, teacher_manifest: str, data: str | None):
-        from .fp32 import fp16_path
-        from .onnx_export import torch_from_onnx
         self.preset = get_preset(preset_name)
         self.cfg, self.dc = self.preset.dataset, self.preset.distill
         man_path = Path(teacher_manifest)
         self.man = json.loads(man_path.read_text())
-        onnx = man_path.parent / self.man["onnx"]
-        self.shipped = torch_from_onnx(onnx if onnx.is_file() else fp16_path(onnx), self.preset).eval().requires_grad_(False)
+        self.shipped = shipped_net(man_path, self.man, self.preset).eval().requires_grad_(False)
         self.ab = cosine_alpha_bar(self.preset.noise_steps)
         self.dct = TorchDCT(self.cfg.n_frames, self.cfg.n_pre)
-        radius = None
-        if self.man.get("x0_clip") is not None:
-            radius = torch.tensor(clip_radius(self.man["parents"], self.man["bone_lengths"], float(self.man["x0_clip"])),
-                                  dtype=torch.float32)
-        self.st = Stepper(self.ab, self.dct, radius)
+        self.st = stepper_for(self.man, self.ab, self.dct)
         self.train, _ = load_protocol(self.cfg, data)
         self.groups = GROUPS[self.cfg.name]
 
     def net(self, path: str) -> torch.nn.Module:
-        sd = torch.load(path, weights_only=False, map_location="cpu")["ema"]
-        cfg = self.cfg
-        net = (TopX0TransLinear(self.preset.model, cfg.n_pre, cfg.channels, self.ab, self.dc.x0_from)
-               if "x0_out.weight" in sd else TransLinear(self.preset.model, cfg.n_pre, cfg.channels))
-        net.load_state_dict(sd)
-        return net.eval()
+        return load_ema(self.preset, Path(path))
 
     def grid(self, stage: int):
         steps = int(self.man["default_steps"]) // 2 ** stage

@@ -135,7 +135,7 @@ test('Video downloads a playable WebM of the playback, as long as the timeline',
     };
     const middle = await look(duration / 2);
     const end = await look(Math.max(0, duration - 0.15));
-    return { duration, width: video.videoWidth, height: video.videoHeight, readyState: video.readyState, middle, end, variance: end.variance };
+    return { duration, width: video.videoWidth, height: video.videoHeight, readyState: video.readyState, middle, end };
   }, Buffer.from(bytes).toString('base64'));
   await blank.close();
   console.log(`  ${name}: ${(bytes.length / 1024).toFixed(0)} kB, ${codec}, ${clusters} cluster(s), ${stamps.length} frames, the last at ${lastStamp.toFixed(3)} s; Duration in the file ${fileDuration.toFixed(3)} s, in a <video> ${v.duration.toFixed(3)} s (${v.width}x${v.height}); expected ${expected.toFixed(2)} s (${t.frames} frames at ${t.fps} fps); recorded and saved in ${(ms / 1000).toFixed(1)} s; frames at ${v.middle.time.toFixed(2)} s and ${v.end.time.toFixed(2)} s: luminance variance ${v.middle.variance.toFixed(0)} / ${v.end.variance.toFixed(0)}, mean ${v.middle.mean.toFixed(0)} / ${v.end.mean.toFixed(0)}, alpha ${v.middle.alpha.toFixed(0)} / ${v.end.alpha.toFixed(0)} (decode attempts ${v.middle.attempt} / ${v.end.attempt})`);
