@@ -71,8 +71,11 @@ class TrainConfig:
 class DistillConfig:
     """Progressive distillation of a shipped sampler (export/distill.py): `halvings` stages, each
     halving the teacher's steps, `iterations` each."""
-    halvings: int = 2
+    halvings: int = 2                    # stages
     iterations: int = 4000               # per stage
+    # teacher steps per student step in each stage: 2 halves the steps per stage (progressive distillation);
+    # 4 with one stage distils 8 steps into 2 directly, each target four teacher steps
+    span: int = 2
     batch: int = 64
     lr: float = 5e-5                     # Adam; linear warm-up, then cosine to 0 within each stage
     warmup: int = 100
@@ -213,6 +216,13 @@ _register(Preset(
     distill=DistillConfig(halvings=2, iterations=3000, x0_from=900, p_top=0.5),
     notes="h36m-web-2step-x0 with half of each batch's rows at the top step (p_top 0.5; 62.5 % there in all): "
           "the top step is where the student misses, the lower steps are nearly exact."))
+_register(Preset(
+    name="h36m-web-2step-direct", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
+    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+    distill=DistillConfig(halvings=1, span=4, iterations=3000, x0_from=900),
+    notes="h36m-web-2step-x0 in one stage: each of the 2 student steps lands where 4 teacher steps land "
+          "(8 -> 2 directly), so the student learns the teacher's own samples, not a 4-step student's."))
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -45,6 +45,8 @@ def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
     small that it spends most steps at t > 940.)"""
     if kind == "uniform":
         return ddim_timesteps(steps, T)
+    if "," in kind:
+        return explicit_grid(kind, steps, T)
     top = round(0.991 * T)
     if not 0 < steps < top:
         raise ValueError(f"steps must be in 1..{top - 1}, got {steps}")
@@ -68,6 +70,18 @@ def time_grid(steps: int, T: int = 1000, kind: str = "uniform",
         pts[i] = max(pts[i], pts[i - 1] + 1)
     for i in range(len(pts) - 2, 0, -1):
         pts[i] = min(pts[i], pts[i + 1] - 1)
+    return pts[1:].copy(), pts[:-1].copy()
+
+
+def explicit_grid(points: str, steps: int, T: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """A grid given as its points, "0,658,991" (the time_grid kind of a distilled stage's student, whose
+    grid need not be one of GRIDS): strictly increasing integers from 0 to at most T - 1, steps + 1 of them."""
+    try:
+        pts = np.array([int(v) for v in points.split(",")], dtype=np.int64)
+    except ValueError:
+        raise ValueError(f"a grid of points is comma-separated integers, got {points!r}") from None
+    if len(pts) != steps + 1 or pts[0] != 0 or pts[-1] > T - 1 or (np.diff(pts) <= 0).any():
+        raise ValueError(f"the grid {points!r} is not {steps + 1} strictly increasing points from 0 to at most {T - 1}")
     return pts[1:].copy(), pts[:-1].copy()
 
 

@@ -52,15 +52,19 @@ from .diffusion import TorchDCT, clip_radius, clip_x0, cosine_alpha_bar, pad_obs
 from .model import TopX0TransLinear, TransLinear, count_parameters
 
 
-def stage_grid(steps: int, grid: str, ab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For a student of `steps` steps: (t, t' (the teacher's intermediate point), t''), one row per
-    student step, increasing. The student's grid must be every other point of the teacher's (true
-    for the signal, linear and quadratic grids, which place k / S of the way)."""
+def stage_grid(steps: int, grid: str, ab: np.ndarray, span: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For a student of `steps` steps, each spanning `span` teacher steps: (t, the teacher's intermediate
+    points, t''), one row per student step, increasing. With span 2 the intermediate points are one array
+    (t'); otherwise [steps, span - 1], each row in the order the teacher passes them (descending). The
+    student's grid must be every `span`-th point of the teacher's (true for the signal, linear and
+    quadratic grids, which place k / S of the way)."""
     seq_s, prev_s = time_grid(steps, len(ab), grid, ab)
-    seq_t, prev_t = time_grid(2 * steps, len(ab), grid, ab)
-    if not (np.array_equal(seq_s, seq_t[1::2]) and np.array_equal(prev_s, prev_t[0::2])):
-        raise ValueError(f"the {steps}-step {grid} grid is not every other point of the {2 * steps}-step one")
-    return seq_s, seq_t[0::2], prev_s
+    seq_t, prev_t = time_grid(span * steps, len(ab), grid, ab)
+    if not (np.array_equal(seq_s, seq_t[span - 1::span]) and np.array_equal(prev_s, prev_t[0::span])):
+        raise ValueError(f"the {steps}-step {grid} grid is not every {'other' if span == 2 else f'{span}th'} "
+                         f"point of the {span * steps}-step one")
+    mids = np.stack([seq_t[span * i:span * i + span - 1][::-1] for i in range(steps)])
+    return seq_s, (mids[:, 0] if span == 2 else mids), prev_s
 
 
 def problems(xb: np.ndarray, cfg, dc: DistillConfig, groups: dict, rng: np.random.Generator
@@ -142,20 +146,24 @@ def stepper_for(man: dict, ab: np.ndarray, dct: TorchDCT) -> Stepper:
 
 
 def teacher_target(teacher, st: Stepper, x, t, tm, t2, cond, cm, y_known, mask, z=None) -> torch.Tensor:
-    """The x0 whose single DDIM step t -> t'' lands on the teacher's two steps t -> t' -> t''.
+    """The x0 whose single DDIM step t -> t'' lands on the teacher's steps t -> t' (-> ...) -> t''.
 
-    The completion at t' noises the known motion with `z`; by default (None) with the noise the known
-    part of x_t already carries, z = (x_t - a y_known) / s, which continues it on its own DDIM path. Fresh
-    noise there makes the target random given x_t: the student then learns its mean, and measured on
-    every 100th test window (K = 10) its samples lost diversity (4 steps: APD 4.67 against the
-    teacher's 5.60 at 4 steps, ADE 0.4523 against 0.4481), so the default keeps the target a function of x_t."""
+    `tm` holds the teacher's intermediate points per row: [B] (one, progressive halving) or [B, m] (m, in
+    the order the teacher passes them; DistillConfig.span). The completion at each of them noises the known
+    motion with `z`; by default (None) with the noise the known part of x_t already carries,
+    z = (x_t - a y_known) / s, which continues it on its own DDIM path. Fresh noise there makes the target
+    random given x_t: the student then learns its mean, and measured on every 100th test window (K = 10)
+    its samples lost diversity (4 steps: APD 4.67 against the teacher's 5.60 at 4 steps, ADE 0.4523
+    against 0.4481), so the default keeps the target a function of x_t."""
     with torch.no_grad():
         if z is None:
             a, s = st.coef(t)
             z = (x - a * y_known) / s
-        xm = st.step(x, teacher(x, t, cond, cm), t, tm)
-        xm = st.complete(xm, y_known, mask, tm, z)
-        x2 = st.step(xm, teacher(xm, tm, cond, cm), tm, t2)
+        xc, tc = x, t
+        for tn in tm.reshape(len(t), -1).T:
+            xc = st.step(xc, teacher(xc, tc, cond, cm), tc, tn)
+            xc, tc = st.complete(xc, y_known, mask, tn, z), tn
+        x2 = st.step(xc, teacher(xc, tc, cond, cm), tc, t2)
         a, s = st.coef(t)
         a2, s2 = st.coef(t2)
         return (x2 - (s2 / s) * x) / (a2 - (s2 / s) * a)
@@ -185,7 +193,8 @@ def fit_x0_head(student: TopX0TransLinear, teacher, st: Stepper, dct: TorchDCT, 
             cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
             cm = torch.ones(B)
             x = torch.randn(y_known.shape, generator=g)
-            t, tm, t2 = (torch.full((B,), int(a[-1])) for a in (seq, mid, prev))
+            t, t2 = (torch.full((B,), int(a[-1])) for a in (seq, prev))
+            tm = mid[-1].expand(B, *mid.shape[1:])
             Y.append(teacher_target(teacher, st, x, t, tm, t2, cond, cm, y_known, mask_t).reshape(-1, y_known.shape[-1]))
             H.append(student.features(x, t, cond, cm).reshape(-1, student.cfg.d_model))
     Hm = torch.cat(H).double()
@@ -276,12 +285,14 @@ def main(argv=None) -> int:
         return 2
     cfg = preset.dataset
     teacher_steps = int(man["default_steps"])
-    chain = [teacher_steps // 2 ** k for k in range(dc.halvings + 1)]
-    if teacher_steps % 2 ** dc.halvings:
-        print(f"error: {teacher_steps} steps cannot be halved {dc.halvings} times", file=sys.stderr)
+    span = dc.span
+    chain = [teacher_steps // span ** k for k in range(dc.halvings + 1)]
+    cut = "halved" if span == 2 else f"divided by {span}"
+    if teacher_steps % span ** dc.halvings:
+        print(f"error: {teacher_steps} steps cannot be {cut} {dc.halvings} times", file=sys.stderr)
         return 2
     if chain[-1] != preset.default_steps:
-        print(f"error: {teacher_steps} steps halved {dc.halvings} times is {chain[-1]}, "
+        print(f"error: {teacher_steps} steps {cut} {dc.halvings} times is {chain[-1]}, "
               f"but {preset.name} samples with {preset.default_steps}", file=sys.stderr)
         return 2
     if man.get("default_grid") != preset.default_grid:
@@ -289,7 +300,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     ab_np = cosine_alpha_bar(preset.noise_steps)
-    grids = [stage_grid(c // 2, preset.default_grid, ab_np) for c in chain[:-1]]
+    grids = [stage_grid(c // span, preset.default_grid, ab_np, span) for c in chain[:-1]]
 
     ck = Path(args.ckpt_dir)
     ck.mkdir(parents=True, exist_ok=True)
@@ -413,7 +424,7 @@ def main(argv=None) -> int:
                        "it_s": round(ips, 3), "wall_h": round(wall / 3600, 4)}
                 losses = []
                 log.write(json.dumps(rec) + "\n"); log.flush()
-                print(f"stage {stage + 1}/{len(grids)} ({2 * S} -> {S} steps) it {it}/{dc.iterations} "
+                print(f"stage {stage + 1}/{len(grids)} ({span * S} -> {S} steps) it {it}/{dc.iterations} "
                       f"loss {rec['loss']:.5f} lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
             if it % dc.ckpt_every == 0:
                 save()

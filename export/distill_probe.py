@@ -52,8 +52,9 @@ class Probe:
         return load_ema(self.preset, Path(path))
 
     def grid(self, stage: int):
-        steps = int(self.man["default_steps"]) // 2 ** stage
-        return tuple(torch.tensor(a) for a in stage_grid(steps, self.preset.default_grid, self.ab))
+        span = self.dc.span
+        steps = int(self.man["default_steps"]) // span ** stage
+        return tuple(torch.tensor(a) for a in stage_grid(steps, self.preset.default_grid, self.ab, span))
 
     def batch(self, teacher, grid, j: int | None, sampler, rng, g):
         """One training batch at student step j (None: the top), with its targets."""
@@ -69,7 +70,8 @@ class Probe:
         mask_t = torch.tensor(mask, dtype=torch.float32)
         cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
         cm = torch.ones(B)
-        t, tm, t2 = (torch.full((B,), int(a[j])) for a in (seq, mid, prev))
+        t, t2 = (torch.full((B,), int(a[j])) for a in (seq, prev))
+        tm = mid[j].expand(B, *mid.shape[1:])                   # [B] or [B, span - 1]
         noise = torch.randn(y0.shape, generator=g)
         if j == S - 1:
             x = noise                                               # the sampler starts from pure noise

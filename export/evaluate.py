@@ -172,6 +172,8 @@ def score(args) -> tuple[dict, list[dict]]:
         mod_test = man.get("mod_test", preset.mod_test) if getattr(args, "mod_test", None) is None else args.mod_test
         cond_per = getattr(args, "cond_per", None) or man.get("cond_per", preset.cond_per)
         if pipeline == "ts":
+            if grid not in GRIDS:
+                raise SystemExit(f"error: --pipeline ts samples on the named grids ({', '.join(GRIDS)}), not on {grid}")
             if clip is not None and clip != man.get("x0_clip"):
                 raise SystemExit(f"error: --pipeline ts clips with the manifest's x0_clip ({man.get('x0_clip')}) "
                                  f"or not at all (--x0-clip 0), not with {clip}")
@@ -282,6 +284,12 @@ def write_manifest_row(model: Path, row: dict) -> None:
     mp.write_text(json.dumps(man, indent=1) + "\n")
 
 
+def _grid_arg(v: str) -> str:
+    if v in GRIDS or "," in v:
+        return v
+    raise argparse.ArgumentTypeError(f"unknown time grid {v!r}; valid: {', '.join(GRIDS)}, or points like 0,658,991")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", help="public/models/<id>.onnx")
@@ -289,7 +297,8 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--steps", type=int, default=0, help="sampling steps (default: the manifest's)")
     ap.add_argument("--sampler", choices=["ddim", "dpmpp"], default=None, help="default: the manifest's")
-    ap.add_argument("--grid", choices=list(GRIDS), default=None, help="time grid (default: the manifest's)")
+    ap.add_argument("--grid", type=_grid_arg, default=None,
+                    help=f"time grid: {', '.join(GRIDS)}, or its points, e.g. 0,658,991 (default: the manifest's)")
     ap.add_argument("--x0-clip", type=float, default=None,
                     help="pose-space x0 clipping margin (0 = off; default: the manifest's x0_clip, else off)")
     ap.add_argument("--rigid", choices=list(rigid_mod.MODES), default=None,

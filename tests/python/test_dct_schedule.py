@@ -192,6 +192,18 @@ def test_unknown_grid_lists_valid_ones():
         time_grid(10, 1000, "cubic")
 
 
+def test_a_grid_given_as_points_is_taken_as_it_is_and_checked():
+    from export.diffusion import time_grid
+    t, prev = time_grid(3, 1000, "0,452,658,991")
+    assert t.tolist() == [452, 658, 991] and prev.tolist() == [0, 452, 658]
+    assert time_grid(2, 1000, "0,658,991")[0].tolist() == time_grid(2, 1000, "signal")[0].tolist()
+    for bad, steps in (("0,658,991", 3), ("1,658,991", 2), ("0,991,658", 2), ("0,658,1000", 2), ("0,658,658,991", 3)):
+        with pytest.raises(ValueError, match="strictly increasing points"):
+            time_grid(steps, 1000, bad)
+    with pytest.raises(ValueError, match="comma-separated integers"):
+        time_grid(2, 1000, "0,a,991")
+
+
 def test_grid_sweep_power_family_contains_linear_and_quadratic():
     from export.diffusion import time_grid
     from export.grid_sweep import power_grid

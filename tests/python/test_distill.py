@@ -27,6 +27,40 @@ def test_the_students_grid_is_every_other_point_of_the_teachers():
     assert stage_grid(1, "signal", AB)[0].tolist() == [991]
     with pytest.raises(ValueError, match="not every other point"):
         stage_grid(4, "uniform", AB)                 # the reference's grid starts at 1000/S + 1: no nesting
+    # 8 steps into 2 directly (DistillConfig.span 4): each row's teacher points in the order they are passed
+    seq, mids, prev = stage_grid(2, "signal", AB, span=4)
+    assert seq.tolist() == [658, 991] and prev.tolist() == [0, 658]
+    assert mids.tolist() == [[562, 452, 313], [912, 831, 747]]
+
+
+def test_a_target_over_four_teacher_steps_is_two_halvings_composed():
+    """span 4: the target of one student step over four teacher steps is where the teacher's two-step
+    targets, applied one after the other, land (same completion noise z throughout)."""
+    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
+    g = torch.Generator().manual_seed(5)
+    B, L, C = 4, H36M.n_pre, H36M.channels
+    st = Stepper(AB, dct, None)
+
+    class Lin(torch.nn.Module):                     # a teacher whose eps is not exact: x_t-dependent targets
+        def forward(self, x, t, cond, cm):
+            return 0.9 * x + 0.01 * t[:, None, None].float() / 1000
+    net = Lin()
+    x = torch.randn(B, L, C, generator=g)
+    mask = torch.zeros(B, H36M.n_frames, C)
+    mask[:, :H36M.t_his] = 1.0
+    y_known = dct.forward(torch.randn(B, H36M.n_frames, C, generator=g))
+    cond, cm = torch.zeros(B, L, C), torch.ones(B)
+    z = torch.randn(B, L, C, generator=g)
+    full = lambda n: torch.full((B,), n)             # noqa: E731
+    tgt = teacher_target(net, st, x, full(991), torch.tensor([[912, 831, 747]] * B), full(658), cond, cm, y_known, mask, z)
+    # by hand: two halvings, each a DDIM step of its target, completed at 831 with the same z
+    h1 = teacher_target(net, st, x, full(991), full(912), full(831), cond, cm, y_known, mask, z)
+    x831 = st.complete(st.step(x, (x - st.coef(full(991))[0] * h1) / st.coef(full(991))[1], full(991), full(831)),
+                       y_known, mask, full(831), z)
+    h2 = teacher_target(net, st, x831, full(831), full(747), full(658), cond, cm, y_known, mask, z)
+    x658 = st.step(x831, (x831 - st.coef(full(831))[0] * h2) / st.coef(full(831))[1], full(831), full(658))
+    mine = st.step(x, (x - st.coef(full(991))[0] * tgt) / st.coef(full(991))[1], full(991), full(658))
+    assert torch.allclose(mine, x658, atol=1e-4)
 
 
 class PointMass(torch.nn.Module):
@@ -176,6 +210,21 @@ def test_a_student_with_an_x0_head_starts_at_the_fit_and_resumes_through_its_sec
     from export.model import TopX0TransLinear
     from export.onnx_export import load_ema
     assert isinstance(load_ema(get_preset("h36m-web-2step-x0"), whole / "student.pt"), TopX0TransLinear)
+
+
+def test_a_direct_run_distils_eight_steps_into_two_in_one_stage(tmp_path, synthetic):
+    """h36m-web-2step-direct (span 4, one stage): a run stopped inside its stage ends on the same student."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(whole), "--iterations", "4"], "h36m-web-2step-direct") == 0
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split), "--iterations", "4", "--stop-after", "2"],
+                "h36m-web-2step-direct") == 0
+    assert torch.load(split / "last.pt", weights_only=False)["it"] == 2
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(split), "--iterations", "4"], "h36m-web-2step-direct") == 0
+    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
+    b = torch.load(split / "student.pt", weights_only=False)["ema"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    rec = record(whole)
+    assert rec["chain"] == [8, 2] and rec["iterations"] == 4
 
 
 def test_the_step_probe_reports_every_step_and_the_top_probe_trains_only_the_top(tmp_path, synthetic):

@@ -18,3 +18,29 @@ def test_evaluate_leaves_its_arguments_alone(humaneva_protocol):
     row = evaluate(args)
     assert vars(args) == before
     assert row["sampler"] in ("ddim", "dpmpp") and row["grid"] in ("uniform", "quadratic", "linear", "signal")
+
+
+def test_an_unknown_grid_is_refused_with_the_valid_ones(capsys):
+    from export.evaluate import main
+    with pytest.raises(SystemExit) as e:
+        main(["--dataset", "h36m", "--grid", "cubic"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown time grid 'cubic'" in err and "signal" in err and "0,658,991" in err
+
+
+@pytest.mark.data
+def test_a_grid_of_points_samples_on_those_points(humaneva_protocol, capsys):
+    """--grid 0,500,991 samples on exactly those timesteps: the same row as a run whose named grid has them
+    would give differs from the uniform grid's, and a grid with the wrong count of points is one clear line."""
+    from export.evaluate import evaluate
+    base = dict(model=str(ROOT / "public" / "models" / "humaneva-web.fp16.onnx"), dataset="humaneva", samples=2,
+                sampler="ddim", every=40, baseline=None, seed=1, threads=1, batch_windows=8, data=None, x0_clip=None)
+    pts = evaluate(types.SimpleNamespace(**base, steps=2, grid="0,495,991"))
+    lin = evaluate(types.SimpleNamespace(**base, steps=2, grid="linear"))          # linear 2 steps: 0, 496, 991
+    assert pts["grid"] == "0,495,991" and pts["steps"] == 2
+    assert pts["ADE"] != lin["ADE"]
+    same = evaluate(types.SimpleNamespace(**base, steps=2, grid="0,496,991"))
+    assert same["ADE"] == lin["ADE"] and same["APD"] == lin["APD"]
+    with pytest.raises(SystemExit, match="strictly increasing points"):
+        evaluate(types.SimpleNamespace(**base, steps=3, grid="0,495,991"))
