@@ -70,7 +70,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class DistillConfig:
     """Progressive distillation of a shipped sampler (export/distill.py): `halvings` stages, each
-    halving the teacher's steps, `iterations` each."""
+    dividing the teacher's steps by `span` (2: halving them), `iterations` each."""
     halvings: int = 2                    # stages
     iterations: int = 4000               # per stage
     # teacher steps per student step in each stage: 2 halves the steps per stage (progressive distillation);

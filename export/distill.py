@@ -8,6 +8,8 @@ The teacher is the shipped model at its default sampler (DDIM, eta 0, on the man
 with its x0 clip). A stage trains a student for S/2 steps on the grid's every other point: one
 student step t -> t'' must land where two teacher steps t -> t' -> t'' land, the teacher's
 DCT-completion at t' included (so the student learns the completed trajectory, not the raw one).
+With `DistillConfig.span` > 2 (preset h36m-web-2step-direct) a student step spans that many teacher
+steps instead of two, the completion at each point between included (8 steps into 2 in one stage).
 The target is the x0 that makes a single DDIM step reach the teacher's x_t''
 (x0~ = (x_t'' - s'' / s x_t) / (a'' - s'' / s a)), with the completion at t' continuing the noise the
 known part of x_t carries (so the target is a function of x_t; see `teacher_target`); the loss is the student's x0 error on the
