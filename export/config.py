@@ -195,34 +195,33 @@ _register_continued(
     "h36m-web-5's restart from the shipped model alone with the one lever the efficiency table found: "
     "min-SNR-5 loss weights. lr 1e-4 after the warm-up, halved at +3k and +4k, a curve point "
     "every 1k iterations.", snr_gamma=5.0, eval_every=1000)
-_register(Preset(
-    name="h36m-web-2step", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
-    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
-    distill=DistillConfig(halvings=2, iterations=3000),
-    notes="h36m-web-3 (8 DDIM steps on the signal grid) distilled progressively into 2 steps "
-          "(8 -> 4 -> 2, export/distill.py): the same net, two network calls per prediction."))
-_register(Preset(
-    name="h36m-web-2step-x0", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
-    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
-    distill=DistillConfig(halvings=2, iterations=3000, x0_from=900),
-    notes="h36m-web-2step with an x0 head at the top step (t >= 900, model.TopX0TransLinear): from pure noise "
-          "the student predicts x0 itself instead of through eps, whose x0 is 70x as sensitive there."))
-_register(Preset(
-    name="h36m-web-2step-top", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
-    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
-    distill=DistillConfig(halvings=2, iterations=3000, x0_from=900, p_top=0.5),
-    notes="h36m-web-2step-x0 with half of each batch's rows at the top step (p_top 0.5; 62.5 % there in all): "
-          "the top step is where the student misses, the lower steps are nearly exact."))
-_register(Preset(
-    name="h36m-web-2step-direct", dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
-    train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000, init_from="h36m-web-3"),
-    mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
-    distill=DistillConfig(halvings=1, span=4, iterations=3000, x0_from=900),
-    notes="h36m-web-2step-x0 in one stage: each of the 2 student steps lands where 4 teacher steps land "
-          "(8 -> 2 directly), so the student learns the teacher's own samples, not a 4-step student's."))
+def _register_student(name: str, distill: DistillConfig, notes: str) -> None:
+    """A student of the H36M default (h36m-web-3's net, 8 DDIM steps on the signal grid) that samples with
+    2 steps on the same grid, x0 clip and rigid end (export/distill.py)."""
+    _register(Preset(
+        name=name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
+        train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000,
+                          init_from="h36m-web-3"),
+        mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+        distill=distill, notes=notes))
+
+
+_register_student(
+    "h36m-web-2step", DistillConfig(halvings=2, iterations=3000),
+    "h36m-web-3 (8 DDIM steps on the signal grid) distilled progressively into 2 steps "
+    "(8 -> 4 -> 2, export/distill.py): the same net, two network calls per prediction.")
+_register_student(
+    "h36m-web-2step-x0", DistillConfig(halvings=2, iterations=3000, x0_from=900),
+    "h36m-web-2step with an x0 head at the top step (t >= 900, model.TopX0TransLinear): from pure noise "
+    "the student predicts x0 itself instead of through eps, whose x0 is 70x as sensitive there.")
+_register_student(
+    "h36m-web-2step-top", DistillConfig(halvings=2, iterations=3000, x0_from=900, p_top=0.5),
+    "h36m-web-2step-x0 with half of each batch's rows at the top step (p_top 0.5; 62.5 % there in all): "
+    "the top step is where the student misses, the lower steps are nearly exact.")
+_register_student(
+    "h36m-web-2step-direct", DistillConfig(halvings=1, span=4, iterations=3000, x0_from=900),
+    "h36m-web-2step-x0 in one stage: each of the 2 student steps lands where 4 teacher steps land "
+    "(8 -> 2 directly), so the student learns the teacher's own samples, not a 4-step student's.")
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,
