@@ -30,9 +30,9 @@ def test_an_unknown_grid_is_refused_with_the_valid_ones(capsys):
 
 
 @pytest.mark.data
-def test_a_grid_of_points_samples_on_those_points(humaneva_protocol, capsys):
-    """--grid 0,500,991 samples on exactly those timesteps: the same row as a run whose named grid has them
-    would give differs from the uniform grid's, and a grid with the wrong count of points is one clear line."""
+def test_a_grid_of_points_samples_on_those_points(humaneva_protocol):
+    """A grid given as points samples on exactly those timesteps: the points of the 2-step linear grid give
+    its row, other points another row, and a grid with the wrong count of points is one clear line."""
     from export.evaluate import evaluate
     base = dict(model=str(ROOT / "public" / "models" / "humaneva-web.fp16.onnx"), dataset="humaneva", samples=2,
                 sampler="ddim", every=40, baseline=None, seed=1, threads=1, batch_windows=8, data=None, x0_clip=None)
