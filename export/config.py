@@ -88,6 +88,17 @@ class DistillConfig:
     ckpt_every: int = 250
     x0_from: int = 0                     # > 0: the student predicts x0 itself at t >= x0_from (model.TopX0TransLinear)
     p_top: float = 0.0                   # share of a batch's rows at the top step (pure noise); the rest uniform over the steps
+    # energy distance at the top step (distill.energy_distance): weight of the term, and the batch's rows
+    # given to it, energy_rows // energy_group windows with energy_group noises each (0 = off)
+    energy: float = 0.0
+    energy_rows: int = 32
+    energy_group: int = 8
+    energy_end: float = 0.0              # > 0: also the energy distance of the final samples (both student steps, end to end)
+    # the cross term over all pairs of student and teacher samples ("all"), or only over pairs of distinct noises
+    # ("distinct": row i of both sets shares its noise, so those pairs are near and bias the estimate below 0)
+    energy_cross: str = "all"
+    # the student's dropout while it trains (the teacher's 0.1); off, the spread the energy terms see is the sampler's own
+    dropout: bool = True
 
 
 @dataclass(frozen=True)
@@ -222,6 +233,19 @@ _register_student(
     "h36m-web-2step-direct", DistillConfig(halvings=1, span=4, iterations=3000, x0_from=900),
     "h36m-web-2step-x0 in one stage: each of the 2 student steps lands where 4 teacher steps land "
     "(8 -> 2 directly), so the student learns the teacher's own samples, not a 4-step student's.")
+_register_student(
+    "h36m-web-2step-energy", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5, warmup=50),
+    "h36m-web-2step-direct's targets, started from h36m-web-2step-x0's student (distill --init), with an energy "
+    "distance at the top step: 4 windows x 8 noises of each batch also match the spread of the teacher's "
+    "samples for the same problem, not only each sample (a regression alone shrinks the spread).")
+_register_student(
+    "h36m-web-2step-energy-end", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
+                                               energy_end=0.5, warmup=50, dropout=False,
+                                               energy_cross="distinct"),
+    "h36m-web-2step-energy with the energy groups also scored on their final samples: the student's two steps "
+    "end to end (differentiated through both) against the teacher's 8 steps from the same noise and problem; "
+    "the student trains without dropout, which would add its own spread to the samples the terms compare; the "
+    "cross terms skip the pairs that share a noise.")
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -18,8 +18,14 @@ weighted by max(SNR, 1) ("truncated SNR"). The student keeps the eps output of t
 With `DistillConfig.x0_from` (preset h36m-web-2step-x0) the student predicts x0 itself at the steps
 t >= x0_from through a second head (model.TopX0TransLinear; started at a least-squares fit,
 `fit_x0_head`): there an eps net's x0 is 70x as sensitive as its eps.
-Each stage starts from the previous stage's student (the first from the teacher) and the next
-stage's teacher is this stage's EMA student.
+Each stage starts from the previous stage's student (the first from the teacher, or with `--init` from a
+shipped student's manifest or a finished run's student.pt) and the next stage's teacher is this stage's
+EMA student.
+With `DistillConfig.energy` (presets h36m-web-2step-energy, h36m-web-2step-energy-end) part of each batch
+is groups of one window and problem with several noises at the top step, and an energy distance between
+the student's and the teacher's samples of each group (`energy_distance`) joins the loss, so the student
+matches the spread of the teacher's samples and not only each sample; `energy_end` scores the final
+samples too, the student's steps end to end against the teacher's whole sampler.
 
 Problems are drawn as the app poses them: prediction, motion switch (a still target pose over the
 last M frames, the frames between interpolated and free) and part control (a random set of body
@@ -222,6 +228,42 @@ def draw_steps(S: int, B: int, p_top: float, g: torch.Generator) -> torch.Tensor
     return j
 
 
+def energy_distance(S: torch.Tensor, T: torch.Tensor, distinct: bool = False) -> torch.Tensor:
+    """The energy distance (Szekely) between the student's samples S and the teacher's T of each group,
+    [G, m, D] each: 2 E|S - T| - E|S - S'| - E|T - T'|, the within-set means over distinct pairs (unbiased),
+    one value per group [G]. It is 0 in expectation exactly when the two sets come from one distribution,
+    and unlike a squared error per pair it rewards the student's samples for spreading as the teacher's do.
+    `distinct`: the cross mean skips the pairs (S_i, T_i), for sets whose row i shares one noise (paired
+    samples are close, and counting them biases the estimate below 0)."""
+    def dist(a, b):
+        return ((a[:, :, None] - b[:, None]) ** 2).sum(-1).add(1e-12).sqrt()
+    m = S.shape[1]
+    off = 1 - torch.eye(m, dtype=S.dtype)
+    within = lambda a: (dist(a, a) * off).sum((1, 2)) / (m * (m - 1))
+    d = dist(S, T)
+    cross = (d * off).sum((1, 2)) / (m * (m - 1)) if distinct else d.mean((1, 2))
+    return 2 * cross - within(S) - within(T)
+
+
+def spread(X: torch.Tensor) -> torch.Tensor:
+    """Mean distance between distinct samples of each group [G, m, D] -> [G]."""
+    m = X.shape[1]
+    d = ((X[:, :, None] - X[:, None]) ** 2).sum(-1).add(1e-12).sqrt()
+    return (d * (1 - torch.eye(m, dtype=X.dtype))).sum((1, 2)) / (m * (m - 1))
+
+
+def energy_settings_error(dc: DistillConfig) -> str | None:
+    """What is wrong with a config's energy settings, in one line, or None."""
+    if dc.energy_cross not in ("all", "distinct"):
+        return f"energy_cross must be 'all' or 'distinct', not {dc.energy_cross!r}"
+    if dc.energy_end and not dc.energy:
+        return "energy_end needs the energy groups (energy > 0)"
+    if dc.energy and not (2 <= dc.energy_group <= dc.energy_rows <= dc.batch):
+        return (f"the energy groups need 2 <= energy_group ({dc.energy_group}) <= energy_rows ({dc.energy_rows}) "
+                f"<= batch ({dc.batch})")
+    return None
+
+
 def lr_at(it: int, dc: DistillConfig) -> float:
     """Linear warm-up, then cosine decay to 0 over the stage."""
     if it < dc.warmup:
@@ -246,6 +288,7 @@ def record(ck: Path) -> dict:
     per = dc["iterations"]
     st = torch.load(ck / "student.pt", weights_only=False)
     return {"preset": cfg["preset"]["name"], "distilled_from": cfg["teacher"], "chain": cfg["chain"],
+            **({"init": cfg["init"]} if "init" in cfg else {}),
             "iterations": st["it"], "iterations_per_stage": per, "wall_clock_hours": round(st["wall"] / 3600, 3),
             "hardware": f"{cfg['host']}, {cfg['threads']} CPU threads", "threads": cfg["threads"], "config": dc,
             "loss_curve": [[(r["stage"] - 1) * per + r["it"], round(r["loss"], 5)] for r in losses[::10]],
@@ -258,6 +301,8 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", required=True, help=f"a student preset (with distill settings): {', '.join(preset_names())}")
     ap.add_argument("--teacher", required=True, help="the teacher's shipped manifest (public/models/<id>.json)")
     ap.add_argument("--ckpt-dir", required=True)
+    ap.add_argument("--init", default=None, help="start the student from this shipped student (its manifest) "
+                    "instead of the teacher, e.g. public/models/h36m-web-2step.json")
     ap.add_argument("--data", default=None, help="folder with the data files (else $HUMANMAC_DATA)")
     ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (0 = no limit)")
     ap.add_argument("--iterations", type=int, default=0, help="override the iterations per stage")
@@ -297,6 +342,10 @@ def main(argv=None) -> int:
         print(f"error: {teacher_steps} steps {cut} {dc.halvings} times is {chain[-1]}, "
               f"but {preset.name} samples with {preset.default_steps}", file=sys.stderr)
         return 2
+    bad = energy_settings_error(dc)
+    if bad:
+        print(f"error: {preset.name}: {bad}", file=sys.stderr)
+        return 2
     if man.get("default_grid") != preset.default_grid:
         print(f"error: the teacher samples on the {man.get('default_grid')} grid, {preset.name} on {preset.default_grid}",
               file=sys.stderr)
@@ -319,6 +368,31 @@ def main(argv=None) -> int:
         student.train()
     else:
         student = copy.deepcopy(shipped).train()
+    init = None
+    if args.init:
+        init_path = Path(args.init)
+        if init_path.suffix == ".pt":                        # a finished run's student.pt (its EMA)
+            from .onnx_export import load_ema, sha256
+            start, init_man = load_ema(preset, init_path), {"sha256": sha256(init_path)}
+        else:
+            init_man = json.loads(init_path.read_text())
+            start = shipped_net(init_path, init_man, preset)
+        if start.state_dict().keys() != student.state_dict().keys() or not all(
+                torch.equal(start.state_dict()[k], student.state_dict()[k]) for k in ("eps_eps",) if k in student.state_dict()):
+            print(f"error: {init_path} is not a student of {preset.name}'s layout", file=sys.stderr)
+            return 2
+        student.load_state_dict(start.state_dict())
+        student.train()
+        init = {"manifest" if init_path.suffix != ".pt" else "checkpoint": str(init_path), "sha256": init_man.get("sha256")}
+        before = (init_man.get("training") if init_path.suffix != ".pt" else
+                  json.loads((init_path.parent / "record.json").read_text()) if (init_path.parent / "record.json").is_file()
+                  else None)
+        if before:                                           # the start's own training record, so the lineage is whole
+            init["training"] = before
+    if not dc.dropout:
+        for mod in student.modules():
+            if isinstance(mod, torch.nn.Dropout):
+                mod.p = 0.0
     ema = copy.deepcopy(student).requires_grad_(False)
     teacher = copy.deepcopy(shipped).eval().requires_grad_(False)
     stage, it, wall = 0, 0, 0.0
@@ -346,13 +420,13 @@ def main(argv=None) -> int:
         (ck / "config.json").write_text(json.dumps({
             "preset": to_dict(preset), "teacher": {"manifest": str(man_path), "sha256": man.get("sha256"),
                                                    "steps": teacher_steps, "grid": man.get("default_grid")},
-            "chain": chain, "params": count_parameters(student), "seed": args.seed,
+            "chain": chain, "params": count_parameters(student), "seed": args.seed, **({"init": init} if init else {}),
             "host": platform.processor() or platform.machine(), "threads": torch.get_num_threads()}, indent=1))
     dct = TorchDCT(cfg.n_frames, cfg.n_pre)
     st = stepper_for(man, ab_np, dct)
     radius = st.radius
     groups = GROUPS[cfg.name]
-    if dc.x0_from and not state_path.exists():
+    if dc.x0_from and not state_path.exists() and init is None:
         rms, rms0 = fit_x0_head(student, teacher, st, dct, cfg, dc, grids[0], groups, train, args.seed)
         ema.load_state_dict(student.state_dict())
         print(f"x0 head at t >= {dc.x0_from}: least-squares start, RMS {rms:.4f} on the top step's targets "
@@ -372,11 +446,12 @@ def main(argv=None) -> int:
                     "cpu_rng": torch.get_rng_state(), "teacher_sha256": man.get("sha256"), "preset": preset.name}, tmp)
         os.replace(tmp, state_path)
 
-    t_last, it_last, losses = time.time(), it, []
+    t_last, it_last, losses, eds, ratios, eds_end, ratios_end = time.time(), it, [], [], [], [], []
     done_here = 0
     while stage < len(grids) and not stop["now"]:
         seq, mid, prev = (torch.tensor(a) for a in grids[stage])
         S = len(seq)
+        tseq, tprev = (torch.tensor(a) for a in time_grid(chain[stage], len(ab_np), preset.default_grid, ab_np))
         while it < dc.iterations:
             if (stop["now"] or (args.minutes and time.time() - t_start > args.minutes * 60)
                     or (args.stop_after and done_here >= args.stop_after)):
@@ -384,15 +459,21 @@ def main(argv=None) -> int:
                 break
             for pg in opt.param_groups:
                 pg["lr"] = lr_at(it, dc)
-            xb = sampler.batch(dc.batch)
-            B = xb.shape[0]
+            Bu = dc.batch - (dc.energy_rows // dc.energy_group) * dc.energy_group if dc.energy else dc.batch
+            G, m = (dc.energy_rows // dc.energy_group, dc.energy_group) if dc.energy else (0, 0)
+            xb = sampler.batch(Bu + G)
             known, mask = problems(xb, cfg, dc, groups, prob_rng)
+            if G:                                            # energy groups: one window and problem, m noises
+                rows = np.r_[np.arange(Bu), np.repeat(np.arange(Bu, Bu + G), m)]
+                xb, known, mask = xb[rows], known[rows], mask[rows]
+            B = xb.shape[0]
             y0 = dct.forward(torch.from_numpy(xb))
             y_known = dct.forward(torch.tensor(known, dtype=torch.float32))
             mask_t = torch.tensor(mask, dtype=torch.float32)
             cond = dct.forward(torch.from_numpy(pad_observation(xb[:, :cfg.t_his], cfg.n_frames)))
             cm = torch.ones(B)
             j = draw_steps(S, B, dc.p_top, g)
+            j[Bu:] = S - 1                                   # the energy groups sit at the top step
             t, tm, t2 = seq[j], mid[j], prev[j]
             noise = torch.randn(y0.shape, generator=g)
             z0 = torch.randn(y0.shape, generator=g)
@@ -407,8 +488,41 @@ def main(argv=None) -> int:
             err = dct.inverse(x0 - target) * (1 - mask_t)     # what the completion at t'' leaves to the sample
             snr = (a ** 2 / s ** 2).clamp_min(1.0)
             loss = (snr * err.pow(2)).sum() / (1 - mask_t).sum().clamp_min(1.0)
+            total = loss
+            if G:                                            # pose space, free part, per element (RMS-like)
+                free = 1 - mask_t[Bu:]
+                n = free.sum((1, 2)).clamp_min(1.0).sqrt()[:, None, None]
+                Sx = (dct.inverse(x0[Bu:]) * free / n).reshape(G, m, -1)
+                Tx = (dct.inverse(target[Bu:]) * free / n).reshape(G, m, -1)
+                ed = energy_distance(Sx, Tx, dc.energy_cross == "distinct").mean()
+                total = loss + dc.energy * ed
+                eds.append(ed.item())
+                ratios.append((spread(Sx.detach()) / spread(Tx).clamp_min(1e-9)).mean().item())
+            if G and dc.energy_end:                          # the final samples: student's S steps vs teacher's
+                xs, xt = x[Bu:], x[Bu:]
+                ys, ms, c, c_m = y_known[Bu:], mask_t[Bu:], cond[Bu:], cm[Bu:]
+                with torch.no_grad():
+                    for i in reversed(range(len(tseq))):
+                        ti, tpi = (torch.full((G * m,), int(v)) for v in (tseq[i], tprev[i]))
+                        xt = st.step(xt, teacher(xt, ti, c, c_m), ti, tpi)
+                        xt = st.complete(xt, ys, ms, tpi, torch.randn(xt.shape, generator=g))
+                for i in reversed(range(S)):
+                    ti, tpi = (torch.full((G * m,), int(v)) for v in (seq[i], prev[i]))
+                    if i == S - 1:
+                        e = eps[Bu:].float()
+                    else:
+                        with amp:
+                            e = student(xs, ti, c, c_m).float()
+                    xs = st.step(xs, e, ti, tpi)
+                    xs = st.complete(xs, ys, ms, tpi, torch.randn(xs.shape, generator=g))
+                Fs = (dct.inverse(xs) * free / n).reshape(G, m, -1)
+                Ft = (dct.inverse(xt) * free / n).reshape(G, m, -1)
+                ed_end = energy_distance(Fs, Ft, dc.energy_cross == "distinct").mean()
+                total = total + dc.energy_end * ed_end
+                eds_end.append(ed_end.item())
+                ratios_end.append((spread(Fs.detach()) / spread(Ft).clamp_min(1e-9)).mean().item())
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            total.backward()
             torch.nn.utils.clip_grad_norm_(student.parameters(), dc.grad_clip)
             opt.step()
             with torch.no_grad():
@@ -424,10 +538,17 @@ def main(argv=None) -> int:
                 t_last, it_last = now, it
                 rec = {"stage": stage + 1, "steps": S, "it": it, "loss": float(np.mean(losses)), "lr": lr_at(it - 1, dc),
                        "it_s": round(ips, 3), "wall_h": round(wall / 3600, 4)}
-                losses = []
+                if eds:                                      # the energy term, and the student's spread / the teacher's
+                    rec.update(energy=float(np.mean(eds)), spread=float(np.mean(ratios)))
+                if eds_end:
+                    rec.update(energy_end=float(np.mean(eds_end)), spread_end=float(np.mean(ratios_end)))
+                losses, eds, ratios, eds_end, ratios_end = [], [], [], [], []
                 log.write(json.dumps(rec) + "\n"); log.flush()
                 print(f"stage {stage + 1}/{len(grids)} ({span * S} -> {S} steps) it {it}/{dc.iterations} "
-                      f"loss {rec['loss']:.5f} lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
+                      f"loss {rec['loss']:.5f}"
+                      + (f" energy {rec['energy']:.5f} spread {rec['spread']:.3f}" if "energy" in rec else "")
+                      + (f" end {rec['energy_end']:.5f} spread {rec['spread_end']:.3f}" if "energy_end" in rec else "")
+                      + f" lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
             if it % dc.ckpt_every == 0:
                 save()
         if stop["now"]:

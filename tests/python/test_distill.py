@@ -12,7 +12,8 @@ import torch
 
 from export.config import H36M, DistillConfig, get_preset
 from export.diffusion import TorchDCT, cosine_alpha_bar, time_grid
-from export.distill import Stepper, draw_steps, main as distill_main, problems, record, stage_grid, teacher_target
+from export.distill import (Stepper, draw_steps, energy_distance, main as distill_main, problems, record, spread,
+                            stage_grid, teacher_target)
 from export.data import GROUPS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -147,6 +148,35 @@ def test_steps_are_drawn_uniformly_or_with_a_share_at_the_top():
     assert torch.allclose(share[:-1], torch.full((S - 1,), 0.4 / S, dtype=torch.float64), atol=0.015)
 
 
+def test_the_energy_distance_is_the_brute_force_sum_and_punishes_a_collapsed_student():
+    """energy_distance against its definition written out pair by pair, and its two uses: near 0 for a
+    student drawn as the teacher's samples are, clearly positive for one collapsed on their mean, and its
+    gradient spreads a collapsed student's samples apart."""
+    g = torch.Generator().manual_seed(0)
+    S, T = torch.randn(2, 5, 3, generator=g, dtype=torch.float64), torch.randn(2, 5, 3, generator=g, dtype=torch.float64)
+    for k in range(2):
+        d = lambda a, b: float((a - b).norm())
+        cross = sum(d(S[k, i], T[k, j]) for i in range(5) for j in range(5)) / 25
+        ws = sum(d(S[k, i], S[k, j]) for i in range(5) for j in range(5) if i != j) / 20
+        wt = sum(d(T[k, i], T[k, j]) for i in range(5) for j in range(5) if i != j) / 20
+        assert float(energy_distance(S, T)[k]) == pytest.approx(2 * cross - ws - wt, rel=1e-9)
+        apart = sum(d(S[k, i], T[k, j]) for i in range(5) for j in range(5) if i != j) / 20
+        assert float(energy_distance(S, T, distinct=True)[k]) == pytest.approx(2 * apart - ws - wt, rel=1e-9)
+        assert float(spread(S)[k]) == pytest.approx(ws, rel=1e-9)
+    T = torch.randn(1, 256, 6, generator=g)
+    same = float(energy_distance(torch.randn(1, 256, 6, generator=g), T))
+    collapsed = T.mean(1, keepdim=True).repeat(1, 256, 1) + 0.01 * torch.randn(1, 256, 6, generator=g)
+    assert float(energy_distance(collapsed, T)) > 0.5 and abs(same) < 0.05
+    c = collapsed.clone().requires_grad_(True)
+    energy_distance(c, T).sum().backward()
+    step = c.detach() - 50 * c.grad                           # each sample's gradient is 1/256 of its pull
+    assert float(spread(step)) > 5 * float(spread(collapsed)) and float(energy_distance(step, T)) < float(energy_distance(collapsed, T))
+    # paired sets (row i of both from one noise, so S_i is near T_i): over all pairs the estimate falls below 0,
+    # over distinct pairs it stays near 0
+    paired = T + 0.05 * torch.randn(1, 256, 6, generator=g)
+    assert float(energy_distance(paired, T)) < -0.02 and abs(float(energy_distance(paired, T, distinct=True))) < 0.05
+
+
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
     from tests.python.test_train_dist import synthetic_h36m
@@ -246,3 +276,70 @@ def test_the_step_probe_reports_every_step_and_the_top_probe_trains_only_the_top
     trained = torch.load(out, weights_only=False)["ema"]
     moved = [k for k, v in trained.items() if v.is_floating_point() and not torch.equal(v, p.shipped.state_dict()[k])]
     assert moved and trained.keys() == p.shipped.state_dict().keys()
+
+
+def test_an_energy_run_starts_from_the_shipped_student_and_resumes_to_the_same_student(tmp_path, synthetic, capsys):
+    """h36m-web-2step-energy: --init starts the student (and its EMA) from a shipped student's ONNX weights,
+    without the x0 head's least-squares start; a run stopped inside its stage ends on the same student; the
+    record names the start. An init of another layout (the teacher, no x0 head) is refused in one line."""
+    from export.onnx_export import torch_from_onnx
+    preset = get_preset("h36m-web-2step-energy")
+    init = ROOT / "public/models/h36m-web-2step.json"
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    common = ["--data", str(synthetic), "--init", str(init), "--iterations", "4"]
+    assert _run([*common, "--ckpt-dir", str(split), "--stop-after", "1"], "h36m-web-2step-energy") == 0
+    assert "least-squares" not in capsys.readouterr().out
+    start = torch_from_onnx(ROOT / "public/models/h36m-web-2step.fp16.onnx", preset).state_dict()
+    teacher = torch_from_onnx(ROOT / "public/models/h36m-web.fp16.onnx", get_preset("h36m-web")).state_dict()
+    ema1 = torch.load(split / "last.pt", weights_only=False)["ema"]
+    assert ema1.keys() == start.keys()
+    gap = lambda a, b: sum(float((a[k] - b[k]).abs().sum()) for k in teacher)
+    assert gap(ema1, start) < 0.01 * gap(start, teacher)      # one EMA step (beta 0.998) from the init, not the teacher
+    assert _run([*common, "--ckpt-dir", str(split)], "h36m-web-2step-energy") == 0
+    assert _run([*common, "--ckpt-dir", str(whole)], "h36m-web-2step-energy") == 0
+    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
+    b = torch.load(split / "student.pt", weights_only=False)["ema"]
+    assert all(torch.equal(a[k], b[k]) for k in a) and any(not torch.equal(a[k], start[k]) for k in a)
+    assert record(whole)["init"]["sha256"] == json.loads(init.read_text())["sha256"]
+    capsys.readouterr()
+    assert _run(["--data", str(synthetic), "--init", str(ROOT / "public/models/h36m-web.json"),
+                 "--ckpt-dir", str(tmp_path / "bad")], "h36m-web-2step-energy") == 2
+    assert "is not a student of h36m-web-2step-energy's layout" in capsys.readouterr().err
+
+
+def test_an_end_to_end_energy_run_resumes_to_the_same_student_without_dropout(tmp_path, synthetic):
+    """h36m-web-2step-energy-end (the final samples' energy term: both student steps end to end against the
+    teacher's 8): started from a run's student.pt, without dropout, a run stopped inside its stage ends on
+    the same student, and the record nests the start's own record."""
+    first = tmp_path / "first"
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(first), "--iterations", "2",
+                 "--init", str(ROOT / "public/models/h36m-web-2step.json")], "h36m-web-2step-energy") == 0
+    common = ["--data", str(synthetic), "--init", str(first / "student.pt"), "--iterations", "4"]
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    assert _run([*common, "--ckpt-dir", str(whole)], "h36m-web-2step-energy-end") == 0
+    assert _run([*common, "--ckpt-dir", str(split), "--stop-after", "2"], "h36m-web-2step-energy-end") == 0
+    assert _run([*common, "--ckpt-dir", str(split)], "h36m-web-2step-energy-end") == 0
+    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
+    b = torch.load(split / "student.pt", weights_only=False)["ema"]
+    start = torch.load(first / "student.pt", weights_only=False)["ema"]
+    assert all(torch.equal(a[k], b[k]) for k in a) and any(not torch.equal(a[k], start[k]) for k in a)
+    rec = record(whole)
+    assert rec["init"]["checkpoint"] == str(first / "student.pt") and rec["init"]["training"]["preset"] == "h36m-web-2step-energy"
+    assert rec["init"]["training"]["init"]["sha256"] == json.loads((ROOT / "public/models/h36m-web-2step.json").read_text())["sha256"]
+    assert rec["config"]["dropout"] is False and rec["config"]["energy_cross"] == "distinct"
+
+
+def test_energy_settings_that_cannot_work_are_refused(tmp_path, synthetic, capsys, monkeypatch):
+    """Energy groups of one noise, more group rows than the batch, an end term without groups or an unknown
+    cross mode: the run stops before training with one line naming the setting."""
+    import export.distill as distill
+    base = get_preset("h36m-web-2step-energy")
+    for change, words in [(dict(energy_group=1), "energy_group (1)"), (dict(energy_rows=128), "energy_rows (128)"),
+                          (dict(energy=0.0, energy_end=0.5), "energy_end needs"), (dict(energy_cross="pairs"), "energy_cross")]:
+        bad = dataclasses.replace(base, distill=dataclasses.replace(base.distill, **change))
+        monkeypatch.setattr(distill, "get_preset", lambda name, bad=bad: bad)
+        capsys.readouterr()
+        assert _run(["--data", str(synthetic), "--ckpt-dir", str(tmp_path / "run")], "h36m-web-2step-energy") == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1, err
+        assert not (tmp_path / "run").exists()
