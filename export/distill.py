@@ -235,21 +235,20 @@ def energy_distance(S: torch.Tensor, T: torch.Tensor, distinct: bool = False) ->
     and unlike a squared error per pair it rewards the student's samples for spreading as the teacher's do.
     `distinct`: the cross mean skips the pairs (S_i, T_i), for sets whose row i shares one noise (paired
     samples are close, and counting them biases the estimate below 0)."""
-    def dist(a, b):
-        return ((a[:, :, None] - b[:, None]) ** 2).sum(-1).add(1e-12).sqrt()
-    m = S.shape[1]
-    off = 1 - torch.eye(m, dtype=S.dtype)
-    within = lambda a: (dist(a, a) * off).sum((1, 2)) / (m * (m - 1))
-    d = dist(S, T)
-    cross = (d * off).sum((1, 2)) / (m * (m - 1)) if distinct else d.mean((1, 2))
-    return 2 * cross - within(S) - within(T)
+    cross = _mean_distance(S, T, distinct)
+    return 2 * cross - spread(S) - spread(T)
+
+
+def _mean_distance(A: torch.Tensor, B: torch.Tensor, distinct: bool) -> torch.Tensor:
+    """Mean distance between the rows of A and of B per group [G, m, D] -> [G]; over i != j with `distinct`."""
+    d = ((A[:, :, None] - B[:, None]) ** 2).sum(-1).add(1e-12).sqrt()
+    m = A.shape[1]
+    return (d * (1 - torch.eye(m, dtype=A.dtype))).sum((1, 2)) / (m * (m - 1)) if distinct else d.mean((1, 2))
 
 
 def spread(X: torch.Tensor) -> torch.Tensor:
     """Mean distance between distinct samples of each group [G, m, D] -> [G]."""
-    m = X.shape[1]
-    d = ((X[:, :, None] - X[:, None]) ** 2).sum(-1).add(1e-12).sqrt()
-    return (d * (1 - torch.eye(m, dtype=X.dtype))).sum((1, 2)) / (m * (m - 1))
+    return _mean_distance(X, X, True)
 
 
 def energy_settings_error(dc: DistillConfig) -> str | None:
@@ -301,8 +300,8 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", required=True, help=f"a student preset (with distill settings): {', '.join(preset_names())}")
     ap.add_argument("--teacher", required=True, help="the teacher's shipped manifest (public/models/<id>.json)")
     ap.add_argument("--ckpt-dir", required=True)
-    ap.add_argument("--init", default=None, help="start the student from this shipped student (its manifest) "
-                    "instead of the teacher, e.g. public/models/h36m-web-2step.json")
+    ap.add_argument("--init", default=None, help="start the student from a shipped student's manifest "
+                    "(public/models/h36m-web-2step.json) or a finished run's student.pt instead of the teacher")
     ap.add_argument("--data", default=None, help="folder with the data files (else $HUMANMAC_DATA)")
     ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (0 = no limit)")
     ap.add_argument("--iterations", type=int, default=0, help="override the iterations per stage")
@@ -377,11 +376,11 @@ def main(argv=None) -> int:
         else:
             init_man = json.loads(init_path.read_text())
             start = shipped_net(init_path, init_man, preset)
-        if start.state_dict().keys() != student.state_dict().keys() or not all(
-                torch.equal(start.state_dict()[k], student.state_dict()[k]) for k in ("eps_eps",) if k in student.state_dict()):
+        a, b = start.state_dict(), student.state_dict()
+        if a.keys() != b.keys() or ("eps_eps" in b and not torch.equal(a["eps_eps"], b["eps_eps"])):
             print(f"error: {init_path} is not a student of {preset.name}'s layout", file=sys.stderr)
             return 2
-        student.load_state_dict(start.state_dict())
+        student.load_state_dict(a)
         student.train()
         init = {"manifest" if init_path.suffix != ".pt" else "checkpoint": str(init_path), "sha256": init_man.get("sha256")}
         before = (init_man.get("training") if init_path.suffix != ".pt" else
@@ -459,8 +458,8 @@ def main(argv=None) -> int:
                 break
             for pg in opt.param_groups:
                 pg["lr"] = lr_at(it, dc)
-            Bu = dc.batch - (dc.energy_rows // dc.energy_group) * dc.energy_group if dc.energy else dc.batch
             G, m = (dc.energy_rows // dc.energy_group, dc.energy_group) if dc.energy else (0, 0)
+            Bu = dc.batch - G * m
             xb = sampler.batch(Bu + G)
             known, mask = problems(xb, cfg, dc, groups, prob_rng)
             if G:                                            # energy groups: one window and problem, m noises
