@@ -2,7 +2,7 @@
 import type { Manifest } from '../src/manifest';
 import { parseMotionJson } from '../src/motion-json';
 import { toModelSpace } from '../src/pose';
-import { modelContext, predict } from '../src/predict';
+import { WARM_UP_CALLS, modelContext, predict } from '../src/predict';
 import type { NoiseModel, SamplerKind } from '../src/sampler';
 import type { SamplingConfig } from '../src/sampling';
 import type { GridKind } from '../src/schedule';
@@ -74,13 +74,18 @@ export function syntheticObservation(m: Manifest): Float64Array {
   return x;
 }
 
+/** Network calls of a row's warm-up at least: twice the app's (WARM_UP_CALLS); the teacher's two 8-step predictions. */
+export const BENCH_WARM_UP_CALLS = 2 * WARM_UP_CALLS;
+
 /** One row: the median over `reps` timed predictions (after a warm-up), so that a single slow run on a
  *  shared machine does not make the row; the network's share is that of the median run. */
+
 export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, config: BenchConfig, reps = 5, observation?: Float64Array): Promise<BenchRow> {
   const { samples: K, steps, sampler, grid = 'uniform' } = config;
-  let net = 0;
+  let net = 0, calls = 0;
   const timed: NoiseModel = {
     async eps(x, t, c, cm, B) {
+      calls++;
       const t0 = performance.now();
       const r = await model.eps(x, t, c, cm, B);
       net += performance.now() - t0;
@@ -89,9 +94,11 @@ export async function timePrediction(runtime: string, model: NoiseModel, m: Mani
   };
   const ctx = modelContext(m);
   const observed = observation ?? syntheticObservation(m);
-  // warm-up (session kernels, allocations)
-  // (the config itself, twice: with one 5-step warm-up the first row of a run came out up to 1.5x slow)
-  for (let w = 0; w < 2; w++) await predict(timed, ctx, { ...config, windows: [{ observed }], mode: 'predict', seed: 1 });
+  // warm-up (session kernels, allocations, the engine's optimised code): the config itself, at least twice
+  // (with one 5-step warm-up the first row of a run came out up to 1.5x slow) and for at least
+  // BENCH_WARM_UP_CALLS network calls (a 2-step student's two predictions, 4 calls, left its timed runs on
+  // the engine's first code: 160 ms against 95 ms once warm, Node, 1 thread)
+  for (let w = 0; w < 2 || (calls < BENCH_WARM_UP_CALLS && w < 64); w++) await predict(timed, ctx, { ...config, windows: [{ observed }], mode: 'predict', seed: 1 });
   const runs: { total: number; net: number }[] = [];
   for (let r = 0; r < reps; r++) {
     net = 0;

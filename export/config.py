@@ -206,14 +206,14 @@ _register_continued(
     "h36m-web-5's restart from the shipped model alone with the one lever the efficiency table found: "
     "min-SNR-5 loss weights. lr 1e-4 after the warm-up, halved at +3k and +4k, a curve point "
     "every 1k iterations.", snr_gamma=5.0, eval_every=1000)
-def _register_student(name: str, distill: DistillConfig, notes: str) -> None:
+def _register_student(name: str, distill: DistillConfig, notes: str, steps: int = 2) -> None:
     """A student of the H36M default (h36m-web-3's net, 8 DDIM steps on the signal grid) that samples with
-    2 steps on the same grid, x0 clip and rigid end (export/distill.py)."""
+    `steps` steps (network calls) on the same grid, x0 clip and rigid end (export/distill.py)."""
     _register(Preset(
         name=name, dataset=H36M, model=ModelConfig(256, 512, 4, 8, 0.1),
         train=TrainConfig(iterations=0, batch=64, lr=5e-5, mod_train=1.0, bf16=False, restart=90_000,
                           init_from="h36m-web-3"),
-        mod_test=1.0, default_steps=2, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
+        mod_test=1.0, default_steps=steps, default_grid="signal", late_t=0, x0_clip=1.15, rigid="end",
         distill=distill, notes=notes))
 
 
@@ -246,6 +246,13 @@ _register_student(
     "end to end (differentiated through both) against the teacher's 8 steps from the same noise and problem; "
     "the student trains without dropout, which would add its own spread to the samples the terms compare; the "
     "cross terms skip the pairs that share a noise.")
+_register_student(
+    "h36m-web-1step", DistillConfig(halvings=1, span=8, iterations=1500, x0_from=900, energy=0.5, warmup=50,
+                                    dropout=False, energy_cross="distinct"),
+    "One network call: the x0 head at t = 991 maps pure noise (and the completion) to the teacher's 8-step "
+    "sample from the same noise, with the energy distance of h36m-web-2step-energy on its 4 x 8 groups. Started "
+    "(distill --init) from a 2-step student's checkpoint, whose top-step x0 head is the nearest start.",
+    steps=1)
 _register(Preset(
     name="humaneva-web", dataset=HUMANEVA, model=ModelConfig(256, 512, 4, 8, 0.1),
     train=TrainConfig(iterations=20_000, batch=64, lr=1e-3, warmup=500, iters_per_epoch=1000,

@@ -151,18 +151,42 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
 }
 
 /**
- * Warm-up for a freshly loaded model: `rounds` whole predictions of `batch` samples at the manifest's
- * default steps, sampler and grid (x0 clip as the manifest says), from the rest observation (all zeros),
- * so the first prediction a user asks for does not pay for onnxruntime's first runs at that batch (its
- * allocations) or for the sampler's first, unoptimised passes through JavaScript.
+ * Network calls a warm-up makes at least. The WebAssembly engine runs onnxruntime's kernels first as its
+ * baseline compiler made them and swaps in optimised code once they have run for a while: in Node
+ * (onnxruntime-web, 1 thread, B = 10) the first 4-7 calls of a fresh runtime took 100-400 ms each, the later
+ * ones 45-65 ms. A 2-step student's one warm-up prediction (2 calls) left the user's first predictions
+ * 2-3x slower than later ones; 8 calls is one prediction of the teacher's default.
  */
-export async function warmUpPrediction(model: NoiseModel, ctx: ModelContext, batch: number, rounds = 1): Promise<void> {
+export const WARM_UP_CALLS = 8;
+
+/**
+ * Warm-up for a freshly loaded model: whole predictions of `batch` samples at the manifest's default
+ * steps, sampler and grid (x0 clip as the manifest says), from the rest observation (all zeros), until
+ * they have made at least `minCalls` network calls (WARM_UP_CALLS), so the first prediction a user asks
+ * for does not pay for onnxruntime's first runs at that batch (its allocations), for the engine's
+ * unoptimised first code, or for the sampler's first passes through JavaScript. An aborted `signal`
+ * ends it after the network call under way (a user's prediction need not wait for the rest).
+ * Returns the network calls it made.
+ */
+export async function warmUpPrediction(model: NoiseModel, ctx: ModelContext, batch: number,
+  opts: { minCalls?: number; signal?: AbortSignal } = {}): Promise<number> {
   const m = ctx.manifest;
   const samples = Math.max(1, Math.min(50, Math.round(batch) || 1));
-  for (let r = 0; r < rounds; r++) {
-    await predict(model, ctx, {
-      windows: [{ observed: new Float64Array(ctx.H * ctx.C) }], mode: 'predict', samples, seed: r,
-      steps: m.default_steps, sampler: m.default_sampler, grid: m.default_grid ?? 'uniform',
-    });
+  const minCalls = Math.max(1, Math.round(opts.minCalls ?? WARM_UP_CALLS) || 1);
+  let calls = 0;
+  const counted: NoiseModel = { eps: (x, t, c, cm, B) => { calls++; return model.eps(x, t, c, cm, B); } };
+  for (let r = 0; calls < minCalls && !opts.signal?.aborted; r++) {
+    const before = calls;
+    try {
+      await predict(counted, ctx, {
+        windows: [{ observed: new Float64Array(ctx.H * ctx.C) }], mode: 'predict', samples, seed: r,
+        steps: m.default_steps, sampler: m.default_sampler, grid: m.default_grid ?? 'uniform', signal: opts.signal,
+      });
+    } catch (e) {
+      if (opts.signal?.aborted) break;
+      throw e;
+    }
+    if (calls === before) break;                            // a prediction without network calls: nothing to warm
   }
+  return calls;
 }

@@ -87,6 +87,8 @@ let ctx: ModelContext | null = null;
 let running: { id: number; ctrl: AbortController } | null = null;
 /** The current model's warm-up (resolved once done; it never rejects). */
 let warming: Promise<void> = Promise.resolve();
+/** Ends the warm-up under way (a prediction asked for, or another model loaded). */
+let warmStop: AbortController | null = null;
 let loadToken = 0;
 
 function post(msg: WorkerOut, transfer: Transferable[] = []): void {
@@ -235,13 +237,17 @@ async function load(msg: LoadMessage): Promise<void> {
   // swap now: a failed load leaves the previous model working
   const old = model;
   const oldWarm = warming;
+  warmStop?.abort();
   model = m;
   ctx = newCtx;
-  // ready as soon as the session runs; the warm-up (a whole prediction at the default batch and steps, so
-  // that the first one a user asks for runs as fast as the later ones; one network call left it about 2x
-  // slower) follows at once, and a prediction asked for meanwhile starts when it is done
+  // ready as soon as the session runs; the warm-up (whole predictions at the default batch and steps, at
+  // least WARM_UP_CALLS network calls, so that the first one a user asks for runs as fast as the later ones;
+  // one network call left it about 2x slower) follows at once; a prediction asked for meanwhile ends it
+  // after the network call under way and then starts
   post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, loadMs: performance.now() - t0 });
-  warming = warmUpPrediction(m, newCtx, msg.warmupBatch).catch(() => undefined);
+  const stop = new AbortController();
+  warmStop = stop;
+  warming = warmUpPrediction(m, newCtx, msg.warmupBatch, { signal: stop.signal }).then(() => undefined, () => undefined);
   if (old) {
     await oldWarm;
     await old.release().catch(() => undefined);
@@ -258,6 +264,7 @@ async function run(msg: PredictMessage): Promise<void> {
   const job = { id: msg.id, ctrl };
   running = job;
   const t0 = performance.now();
+  warmStop?.abort();
   await warming;
   if (ctrl.signal.aborted) {
     post({ status: 'cancelled', id: msg.id });

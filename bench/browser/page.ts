@@ -18,7 +18,9 @@ async function main() {
   const man = parseManifest(await (await fetch(`/models/${id}.json`)).json());
   const bytes = new Uint8Array(await (await fetch(`/models/${man.onnx}`)).arrayBuffer());
   const ex = q.get('observation') === 'synthetic' ? null : await fetch(`/${examplePath(man)}`);
-  const observation = ex?.ok ? exampleObservation(man, await ex.text()) : syntheticObservation(man);
+  // a model without examples (a new student): the dev server answers its index page, so the synthetic one, as in Node
+  const isJson = ex?.ok && (ex.headers.get('content-type') ?? '').includes('json');
+  const observation = isJson ? exampleObservation(man, await ex.text()) : syntheticObservation(man);
   for (const threads of threadsList) {
     const model = await createNoiseModel(ort, bytes, man, { backend: 'wasm', executionProviders: ['wasm'], threads, reason: 'bench' });
     for (const c of selectConfigs(only)) {

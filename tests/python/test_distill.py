@@ -329,6 +329,44 @@ def test_an_end_to_end_energy_run_resumes_to_the_same_student_without_dropout(tm
     assert rec["config"]["dropout"] is False and rec["config"]["energy_cross"] == "distinct"
 
 
+def test_a_one_call_student_targets_the_teachers_whole_8_step_sample(tmp_path, synthetic):
+    """h36m-web-1step (span 8, one stage): the student's one step runs from t = 991 to 0 and its target passes
+    all 7 of the teacher's intermediate points; with a teacher whose eps is not exact, that target is the
+    teacher's own 8-step sample from the same noise and completion noise (to the t = 0 step's rounding); a
+    run from a 2-step student's manifest trains and records the chain 8 -> 1."""
+    seq, mids, prev = stage_grid(1, "signal", AB, span=8)
+    t8, p8 = time_grid(8, 1000, "signal", AB)
+    assert seq.tolist() == [991] and prev.tolist() == [0] and mids.tolist() == [t8[::-1][1:].tolist()]
+    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
+    g = torch.Generator().manual_seed(3)
+    B, L, C = 3, H36M.n_pre, H36M.channels
+    st = Stepper(AB, dct, None)
+
+    class Lin(torch.nn.Module):
+        def forward(self, x, t, cond, cm):
+            return 0.9 * x + 0.01 * t[:, None, None].float() / 1000
+    net = Lin()
+    x = torch.randn(B, L, C, generator=g)
+    mask = torch.zeros(B, H36M.n_frames, C)
+    mask[:, :H36M.t_his] = 1.0
+    y_known = dct.forward(torch.randn(B, H36M.n_frames, C, generator=g))
+    cond, cm, z = torch.zeros(B, L, C), torch.ones(B), torch.randn(B, L, C, generator=g)
+    full = lambda n: torch.full((B,), int(n))        # noqa: E731
+    tgt = teacher_target(net, st, x, full(991), torch.tensor(mids).expand(B, -1), full(0), cond, cm, y_known, mask, z)
+    xs, ts = x, full(991)                            # the teacher's 8 steps by hand, completed between them
+    for tn in mids[0]:
+        xs = st.complete(st.step(xs, net(xs, ts, cond, cm), ts, full(tn)), y_known, mask, full(tn), z)
+        ts = full(tn)
+    last = st.step(xs, net(xs, ts, cond, cm), ts, full(0))
+    assert torch.allclose(tgt, last, atol=0.02 * float(last.abs().max())) and not torch.allclose(tgt, x, atol=0.1)
+    ck = tmp_path / "one"
+    assert _run(["--data", str(synthetic), "--ckpt-dir", str(ck), "--iterations", "2",
+                 "--init", str(ROOT / "public/models/h36m-web-2step.json")], "h36m-web-1step") == 0
+    rec = record(ck)
+    assert rec["chain"] == [8, 1] and rec["config"]["span"] == 8 and rec["iterations"] == 2
+    assert get_preset("h36m-web-1step").default_steps == 1
+
+
 def test_energy_settings_that_cannot_work_are_refused(tmp_path, synthetic, capsys, monkeypatch):
     """Energy groups of one noise, more group rows than the batch, an end term without groups or an unknown
     cross mode: the run stops before training with one line naming the setting."""

@@ -2,7 +2,7 @@
 import { describe, expect, it } from 'vitest';
 import * as ort from 'onnxruntime-web';
 import { configureWebRuntime, identityModel, openNoiseModel, type OrtRuntime, probeEnvironment, startRuntime } from '../../src/ort';
-import { modelContext, warmUpPrediction } from '../../src/predict';
+import { WARM_UP_CALLS, modelContext, warmUpPrediction } from '../../src/predict';
 import { timeGrid } from '../../src/schedule';
 import type { NoiseModel } from '../../src/sampler';
 import { tinyBytes, tinyManifest } from './fixtures';
@@ -84,8 +84,34 @@ describe('onnxruntime ownership (src/ort.ts)', () => {
     const grid = timeGrid(man.default_steps, ctx.alphaBar, man.default_grid ?? 'uniform');
     expect(calls).toEqual(Array.from(grid.t).reverse().map((t) => ({ B: 3, t })));
     calls.length = 0;
-    await warmUpPrediction(model, ctx, 0, 2);               // at least one sample; rounds repeat it
-    expect(calls.length).toBe(2 * man.default_steps);
+    // at least one sample; whole predictions repeat until they have made minCalls network calls
+    const S = man.default_steps;
+    expect(await warmUpPrediction(model, ctx, 0, { minCalls: S + 1 })).toBe(2 * S);
+    expect(calls.length).toBe(2 * S);
     expect(calls.every((c) => c.B === 1)).toBe(true);
+  });
+  it('warms up for at least WARM_UP_CALLS network calls, whatever the default steps', async () => {
+    for (const steps of [1, 2, 5, 8, 10]) {          // divisors of the fixture's 1000 noise steps (its uniform grid)
+      let n = 0;
+      const model: NoiseModel = { async eps(x) { n++; return new Float32Array(x.length); } };
+      const man = { ...tinyManifest(), default_steps: steps };
+      expect(await warmUpPrediction(model, modelContext(man), 2)).toBe(n);
+      expect(n).toBe(Math.ceil(WARM_UP_CALLS / steps) * steps);
+    }
+  });
+  it('ends the warm-up after the network call under way when its signal aborts', async () => {
+    const stop = new AbortController();
+    let n = 0;
+    const model: NoiseModel = {
+      async eps(x) {
+        if (++n === 3) stop.abort();                       // a prediction asked for during the third call
+        return new Float32Array(x.length);
+      },
+    };
+    const man = { ...tinyManifest(), default_steps: 2 };
+    expect(await warmUpPrediction(model, modelContext(man), 2, { minCalls: 20, signal: stop.signal })).toBe(3);
+    expect(n).toBe(3);
+    stop.abort();
+    expect(await warmUpPrediction(model, modelContext(man), 2, { signal: stop.signal })).toBe(0);   // aborted before it starts
   });
 });
