@@ -165,11 +165,12 @@ export const WARM_UP_CALLS = 8;
  * they have made at least `minCalls` network calls (WARM_UP_CALLS), so the first prediction a user asks
  * for does not pay for onnxruntime's first runs at that batch (its allocations), for the engine's
  * unoptimised first code, or for the sampler's first passes through JavaScript. An aborted `signal`
- * ends it after the network call under way (a user's prediction need not wait for the rest).
- * Returns the network calls it made.
+ * ends it after the network call under way (a user's prediction need not wait for the rest); `onStep`
+ * runs after each call (the worker yields to its message queue there: its awaits alone never let a
+ * message in, so a prediction asked for would wait for the whole warm-up). Returns the network calls it made.
  */
 export async function warmUpPrediction(model: NoiseModel, ctx: ModelContext, batch: number,
-  opts: { minCalls?: number; signal?: AbortSignal } = {}): Promise<number> {
+  opts: { minCalls?: number; signal?: AbortSignal; onStep?: () => void | Promise<void> } = {}): Promise<number> {
   const m = ctx.manifest;
   const samples = Math.max(1, Math.min(50, Math.round(batch) || 1));
   const minCalls = Math.max(1, Math.round(opts.minCalls ?? WARM_UP_CALLS) || 1);
@@ -181,6 +182,7 @@ export async function warmUpPrediction(model: NoiseModel, ctx: ModelContext, bat
       await predict(counted, ctx, {
         windows: [{ observed: new Float64Array(ctx.H * ctx.C) }], mode: 'predict', samples, seed: r,
         steps: m.default_steps, sampler: m.default_sampler, grid: m.default_grid ?? 'uniform', signal: opts.signal,
+        onStep: opts.onStep,
       });
     } catch (e) {
       if (opts.signal?.aborted) break;

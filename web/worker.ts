@@ -242,12 +242,12 @@ async function load(msg: LoadMessage): Promise<void> {
   ctx = newCtx;
   // ready as soon as the session runs; the warm-up (whole predictions at the default batch and steps, at
   // least WARM_UP_CALLS network calls, so that the first one a user asks for runs as fast as the later ones;
-  // one network call left it about 2x slower) follows at once; a prediction asked for meanwhile ends it
-  // after the network call under way and then starts
+  // one network call left it about 2x slower) follows at once, yielding to the message queue after each
+  // network call; a prediction asked for meanwhile ends it there and then starts
   post({ status: 'ready', backend: choice.backend, reason: choice.reason, threads: choice.threads, fromCache, loadMs: performance.now() - t0 });
   const stop = new AbortController();
   warmStop = stop;
-  warming = warmUpPrediction(m, newCtx, msg.warmupBatch, { signal: stop.signal }).then(() => undefined, () => undefined);
+  warming = warmUpPrediction(m, newCtx, msg.warmupBatch, { signal: stop.signal, onStep: yieldToEvents }).then(() => undefined, () => undefined);
   if (old) {
     await oldWarm;
     await old.release().catch(() => undefined);

@@ -113,5 +113,13 @@ describe('onnxruntime ownership (src/ort.ts)', () => {
     expect(n).toBe(3);
     stop.abort();
     expect(await warmUpPrediction(model, modelContext(man), 2, { signal: stop.signal })).toBe(0);   // aborted before it starts
+    // the worker's case: onStep yields after each call, and a request handled there aborts the rest
+    const later = new AbortController();
+    let seen = 0;
+    const quiet: NoiseModel = { async eps(x) { return new Float32Array(x.length); } };
+    const got = await warmUpPrediction(quiet, modelContext(man), 2, {
+      minCalls: 20, signal: later.signal, onStep: async () => { if (++seen === 5) later.abort(); },
+    });
+    expect([got, seen]).toEqual([5, 5]);
   });
 });
