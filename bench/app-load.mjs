@@ -11,7 +11,7 @@
  *   needs for isolation);
  * - warm reload -> ready: the same profile reloads (model, runtime and shell
  *   cached) once the page has been at rest for --settle ms (default 2500: its
- *   warm-up prediction, about 1 s after ready, is done; 0 reloads at once); the
+ *   warm-up, at least 8 network calls after ready, is done; 0 reloads at once); the
  *   time from the reload's navigation start to status "ready", and to the
  *   default example on screen;
  * - link, cold profile -> samples drawn: a fresh profile opens a share link

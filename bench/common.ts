@@ -79,7 +79,6 @@ export const BENCH_WARM_UP_CALLS = 2 * WARM_UP_CALLS;
 
 /** One row: the median over `reps` timed predictions (after a warm-up), so that a single slow run on a
  *  shared machine does not make the row; the network's share is that of the median run. */
-
 export async function timePrediction(runtime: string, model: NoiseModel, m: Manifest, config: BenchConfig, reps = 5, observation?: Float64Array): Promise<BenchRow> {
   const { samples: K, steps, sampler, grid = 'uniform' } = config;
   let net = 0, calls = 0;

@@ -16,7 +16,7 @@ export interface LoadMessage {
   /** Absolute URL of the folder holding onnxruntime's .mjs/.wasm files. */
   ortBase: string;
   wantWebGPU: boolean;
-  /** Rows of the warm-up call (the default sample count). */
+  /** Samples of the warm-up's predictions (the default sample count). */
   warmupBatch: number;
   /** Logical cores of the machine (default: the worker's navigator.hardwareConcurrency); src/ort.ts `wasmThreads` picks the thread count from it. */
   cores?: number;

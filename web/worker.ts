@@ -264,8 +264,12 @@ async function run(msg: PredictMessage): Promise<void> {
   const job = { id: msg.id, ctrl };
   running = job;
   const t0 = performance.now();
-  warmStop?.abort();
-  await warming;
+  // end the warm-up under way, and any that a model loaded meanwhile starts, before the prediction runs
+  for (let w = warming; ; w = warming) {
+    warmStop?.abort();
+    await w;
+    if (w === warming) break;
+  }
   if (ctrl.signal.aborted) {
     post({ status: 'cancelled', id: msg.id });
     if (running === job) running = null;

@@ -60,11 +60,11 @@ test('WebGPU runs or falls back cleanly with the reason shown', async () => {
   }
   const t0 = Date.now();
   await page.click(byTest('predict'));
-  // the prediction waits for the warm-up; a loaded CI machine gets 5 minutes for both
+  // the prediction waits for the warm-up's call under way (then ends the warm-up); a loaded CI machine gets 5 minutes
   assert.equal(await waitStatus(page, ['done', 'error'], 300_000), 'done', await page.locator(byTest('predict-error')).textContent());
   const wall = (Date.now() - t0) / 1000;
   const last = await page.evaluate(() => window.__humanmac.lastPrediction);
-  console.log(`  predicted on ${name}: K=${last.K}, ${last.steps} steps in ${(last.ms / 1000).toFixed(2)} s (${wall.toFixed(1)} s from the click, the warm-up included)`);
+  console.log(`  predicted on ${name}: K=${last.K}, ${last.steps} steps in ${(last.ms / 1000).toFixed(2)} s (${wall.toFixed(1)} s from the click, the warm-up's last call included)`);
   assert.deepEqual(app.errors, [], 'no console errors');
 });
 
