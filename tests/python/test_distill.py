@@ -34,24 +34,30 @@ def test_the_students_grid_is_every_other_point_of_the_teachers():
     assert mids.tolist() == [[562, 452, 313], [912, 831, 747]]
 
 
-def test_a_target_over_four_teacher_steps_is_two_halvings_composed():
-    """span 4: the target of one student step over four teacher steps is where the teacher's two-step
-    targets, applied one after the other, land (same completion noise z throughout)."""
-    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
-    g = torch.Generator().manual_seed(5)
-    B, L, C = 4, H36M.n_pre, H36M.channels
-    st = Stepper(AB, dct, None)
+class _Lin(torch.nn.Module):
+    """A teacher whose eps is not exact: its targets depend on x_t."""
+    def forward(self, x, t, cond, cm):
+        return 0.9 * x + 0.01 * t[:, None, None].float() / 1000
 
-    class Lin(torch.nn.Module):                     # a teacher whose eps is not exact: x_t-dependent targets
-        def forward(self, x, t, cond, cm):
-            return 0.9 * x + 0.01 * t[:, None, None].float() / 1000
-    net = Lin()
+
+def _inexact_teacher_problem(B: int, seed: int):
+    """(_Lin teacher, Stepper, x_t, the observation's mask, y_known, cond, cond_mask, completion noise z) for B rows."""
+    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
+    g = torch.Generator().manual_seed(seed)
+    L, C = H36M.n_pre, H36M.channels
     x = torch.randn(B, L, C, generator=g)
     mask = torch.zeros(B, H36M.n_frames, C)
     mask[:, :H36M.t_his] = 1.0
     y_known = dct.forward(torch.randn(B, H36M.n_frames, C, generator=g))
-    cond, cm = torch.zeros(B, L, C), torch.ones(B)
     z = torch.randn(B, L, C, generator=g)
+    return _Lin(), Stepper(AB, dct, None), x, mask, y_known, torch.zeros(B, L, C), torch.ones(B), z
+
+
+def test_a_target_over_four_teacher_steps_is_two_halvings_composed():
+    """span 4: the target of one student step over four teacher steps is where the teacher's two-step
+    targets, applied one after the other, land (same completion noise z throughout)."""
+    B = 4
+    net, st, x, mask, y_known, cond, cm, z = _inexact_teacher_problem(B, 5)
     full = lambda n: torch.full((B,), n)             # noqa: E731
     tgt = teacher_target(net, st, x, full(991), torch.tensor([[912, 831, 747]] * B), full(658), cond, cm, y_known, mask, z)
     # by hand: two halvings, each a DDIM step of its target, completed at 831 with the same z
@@ -337,20 +343,8 @@ def test_a_one_call_student_targets_the_teachers_whole_8_step_sample(tmp_path, s
     seq, mids, prev = stage_grid(1, "signal", AB, span=8)
     t8, p8 = time_grid(8, 1000, "signal", AB)
     assert seq.tolist() == [991] and prev.tolist() == [0] and mids.tolist() == [t8[::-1][1:].tolist()]
-    dct = TorchDCT(H36M.n_frames, H36M.n_pre)
-    g = torch.Generator().manual_seed(3)
-    B, L, C = 3, H36M.n_pre, H36M.channels
-    st = Stepper(AB, dct, None)
-
-    class Lin(torch.nn.Module):
-        def forward(self, x, t, cond, cm):
-            return 0.9 * x + 0.01 * t[:, None, None].float() / 1000
-    net = Lin()
-    x = torch.randn(B, L, C, generator=g)
-    mask = torch.zeros(B, H36M.n_frames, C)
-    mask[:, :H36M.t_his] = 1.0
-    y_known = dct.forward(torch.randn(B, H36M.n_frames, C, generator=g))
-    cond, cm, z = torch.zeros(B, L, C), torch.ones(B), torch.randn(B, L, C, generator=g)
+    B = 3
+    net, st, x, mask, y_known, cond, cm, z = _inexact_teacher_problem(B, 3)
     full = lambda n: torch.full((B,), int(n))        # noqa: E731
     tgt = teacher_target(net, st, x, full(991), torch.tensor(mids).expand(B, -1), full(0), cond, cm, y_known, mask, z)
     xs, ts = x, full(991)                            # the teacher's 8 steps by hand, completed between them
