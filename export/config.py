@@ -99,6 +99,9 @@ class DistillConfig:
     energy_cross: str = "all"
     # the student's dropout while it trains (the teacher's 0.1); off, the spread the energy terms see is the sampler's own
     dropout: bool = True
+    # > 0 (with energy_end): weight of the final samples' bone-length error (distill.bone_error, metres): a
+    # rigid-projected sample then moves less, and so does a body part held to it (control)
+    bones: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -246,6 +249,13 @@ _register_student(
     "end to end (differentiated through both) against the teacher's 8 steps from the same noise and problem; "
     "the student trains without dropout, which would add its own spread to the samples the terms compare; the "
     "cross terms skip the pairs that share a noise.")
+_register_student(
+    "h36m-web-2step-energy-bones", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
+                                                 energy_end=0.5, warmup=50, dropout=False,
+                                                 energy_cross="distinct", bones=0.1),
+    "h36m-web-2step-energy-end with a penalty on the final samples' bone lengths (their mean absolute error "
+    "against the window's observed skeleton, weight 0.1): the app projects every sample onto that skeleton, "
+    "and a part held to a projected sample follows it within the DCT's span, so less projection, less drift.")
 _register_student(
     "h36m-web-1step", DistillConfig(halvings=1, span=8, iterations=1500, x0_from=900, energy=0.5, warmup=50,
                                     dropout=False, energy_cross="distinct"),
