@@ -66,6 +66,8 @@ export interface PredictResult {
   problems: Problem[];
   /** How the samples were made rigid ('end' / 'both': `motion` is projected, `spectra` are not). */
   rigid: RigidMode;
+  /** Control: the held parts of `motion` are the reference from frame H on (holdParts; `spectra` hold them within the DCT's span). */
+  heldExact: boolean;
 }
 
 export function buildProblem(ctx: ModelContext, w: WindowSpec, mode: Mode, parts: string[] | undefined): Problem {
@@ -108,12 +110,36 @@ export function windowLengths(ctx: ModelContext, windows: WindowSpec[]): Float64
 }
 
 /**
- * The motions [K][N][C] of final spectra [K][L][C] (a share link's samples), rigid at the end
- * when `rigid` says so, as predict() made them: the lengths of the window's observation, its
- * known part (observation, held parts, switch target) kept.
+ * Control: the held parts of K samples [K][N][C] (from row 0 of `motion`, in place) set to the reference
+ * from frame H on. The DCT-completion holds them only within the DCT's span (the first L coefficients of
+ * each channel, plus the last step's completion noise), which a rigid-projected reference leaves: 0.2-1.9 cm
+ * per joint on CMU clips. Returns the channels set.
  */
-export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, w: WindowSpec, mode: Mode, parts: string[] | undefined, rigid: RigidMode): Float64Array {
+export function holdParts(ctx: ModelContext, motion: Float64Array, K: number, w: WindowSpec, parts: string[], row = 0): number[] {
+  const { H, N, C } = ctx;
+  const ref = w.reference;
+  if (!ref || ref.length !== N * C) throw new RangeError(`control needs a reference motion of ${N} x ${C} values`);
+  const channels = parts.flatMap((p) => {
+    const joints = ctx.manifest.groups?.[p];
+    if (!joints) throw new RangeError(`unknown body part "${p}"`);
+    return joints.flatMap((j) => [3 * j, 3 * j + 1, 3 * j + 2]);
+  });
+  for (let k = 0; k < K; k++) {
+    const o = (row + k) * N * C;
+    for (let f = H; f < N; f++) for (const c of channels) motion[o + f * C + c] = ref[f * C + c];
+  }
+  return channels;
+}
+
+/**
+ * The motions [K][N][C] of final spectra [K][L][C] (a share link's samples), as predict() made them:
+ * with `heldExact` (control), the held parts set to the reference from frame H on (holdParts; links made
+ * before that say not), then rigid at the end when `rigid` says so: the lengths of the window's
+ * observation, its known part (observation, held parts, switch target) kept.
+ */
+export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, w: WindowSpec, mode: Mode, parts: string[] | undefined, rigid: RigidMode, heldExact = false): Float64Array {
   const motion = dctInverse(ctx.dct, spectra, ctx.C, K);
+  if (heldExact && mode === 'control') holdParts(ctx, motion, K, w, parts ?? []);
   if (rigidAtEnd(rigid)) {
     const keep = buildProblem(ctx, w, mode, parts).maskTime;
     projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, windowLengths(ctx, [w]), [keep]);
@@ -145,9 +171,11 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
     clipRadius: req.x0Clip === false ? undefined : ctx.clipRadius ?? undefined,
     rigid: rigidOnX0(rigid) ? { parents: ctx.manifest.parents, lengths } : undefined,
   });
+  // control: the held parts are the reference itself, not its DCT-truncated copy
+  if (req.mode === 'control') req.windows.forEach((w, wi) => holdParts(ctx, res.motion, K, w, req.parts ?? [], wi * K));
   // the known part (observation, held parts, switch target) is kept: the constraint wins over the bone length
   if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths, problems.map((p) => p.maskTime));
-  return { motion: res.motion, spectra: res.y, condUsed, condSamples: perSample, problems, rigid };
+  return { motion: res.motion, spectra: res.y, condUsed, condSamples: perSample, problems, rigid, heldExact: req.mode === 'control' };
 }
 
 /**

@@ -101,6 +101,8 @@ export interface DoneOut {
   condSamples: number[] | null;
   /** The rigid mode the samples were made with. */
   rigid: RigidMode;
+  /** Control: the held parts of `motion` are the reference itself from frame H on. */
+  heldExact: boolean;
   /** Only for a request with `trace`. */
   trace?: TraceOut;
 }

@@ -30,6 +30,7 @@ export function sharedViewOf(s: AppState): SharedView | string {
     observation: t.history.slice((t.T - t.H) * S, t.T * S),
     spectra: sm.spectra,
     ...(sm.rigid && rigidAtEnd(sm.rigid) ? { rigidEnd: true } : {}),
+    ...(sm.heldExact && sm.mode === 'control' ? { heldExact: true } : {}),
   };
   if (sm.mode === 'switch') {
     if (!sm.target) return 'These switch samples have no target to share.';
@@ -58,11 +59,12 @@ export function restoreShared(view: SharedView, m: Manifest, ms = 0): Restored {
   const base = trackFromSource(source, m);
   // the samples the link's spectra stand for: made rigid at the end when the link says so
   const window = { observed: toModelSpace(view.observation, H, J), target: view.target, reference: view.reference };
-  const motion = motionOfSpectra(modelContext(m), view.spectra, view.samples, window, view.mode, view.parts, view.rigidEnd ? 'end' : 'off');
+  const motion = motionOfSpectra(modelContext(m), view.spectra, view.samples, window, view.mode, view.parts, view.rigidEnd ? 'end' : 'off', !!view.heldExact);
   const config = withDefaults(view);
   const samples: Omit<Samples, 'world'> = {
     ...config, K: view.samples, motion, spectra: view.spectra.slice(), conditioned: true, origin: 'link', ms,
     ...(view.rigidEnd ? { rigid: 'end' as const } : {}),
+    ...(view.heldExact ? { heldExact: true } : {}),
     target: view.target?.slice(), reference: view.reference?.slice(),
   };
   const track = withSamples(base, samples);

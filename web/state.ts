@@ -56,6 +56,8 @@ export interface Samples extends SamplingConfig {
   origin: 'model' | 'link';
   /** How they were made rigid (src/rigid.ts); absent: not at all. */
   rigid?: RigidMode;
+  /** Control: the held parts are the reference itself from frame H on (src/predict.ts holdParts); absent: within the DCT's span (links made before that). */
+  heldExact?: boolean;
   ms: number;
   /** Switch: the target frames [M][C] used; control: the reference [N][C] used. */
   target?: Float64Array;

@@ -66,7 +66,7 @@ function predictionDone(s: AppState, job: Job, d: DoneOut): AppState {
   const r = job.config;
   const track = withSamples(job.track, {
     ...r, K: d.samples, motion: d.motion, spectra: d.spectra, conditioned: d.condUsed[0] === 1, conditionedSamples: d.condSamples, origin: 'model', ms: d.ms, rigid: d.rigid,
-    target: job.target, reference: job.reference,
+    ...(d.heldExact ? { heldExact: true } : {}), target: job.target, reference: job.reference,
   });
   const selected = s.selected !== null && s.selected < d.samples ? s.selected : null;
   const g = gridSuffix(r.grid);

@@ -294,7 +294,7 @@ async function run(msg: PredictMessage): Promise<void> {
     const transfer: Transferable[] = [motion.buffer, spectra.buffer];
     const trace = rec?.finish(res.problems[0], ctx.manifest.late_t);
     if (trace) transfer.push(...(traceBuffers(trace) as ArrayBuffer[]));
-    post({ status: 'done', id: msg.id, motion, spectra, samples: msg.samples, ms: performance.now() - t0, condUsed: res.condUsed, condSamples: res.condSamples, rigid: res.rigid, trace }, transfer);
+    post({ status: 'done', id: msg.id, motion, spectra, samples: msg.samples, ms: performance.now() - t0, condUsed: res.condUsed, condSamples: res.condSamples, rigid: res.rigid, heldExact: res.heldExact, trace }, transfer);
   } catch (e) {
     if (ctrl.signal.aborted) post({ status: 'cancelled', id: msg.id });
     else post({ status: 'error', during: 'predict', id: msg.id, message: errorText(e) });

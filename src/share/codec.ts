@@ -17,7 +17,9 @@
  *              every link made before grids existed has), steps, seed u32, K,
  *              t_his, joints, n_pre, t_pred (checked against the manifest),
  *              flags u8 (1 switchFrames, 2 target, 4 parts, 8 reference, 16 rigid end:
- *              the samples' bones are held at the observation's lengths after the DCT, rigid.ts),
+ *              the samples' bones are held at the observation's lengths after the DCT, rigid.ts;
+ *              32 held exactly: control's held parts are the reference from frame t_his on,
+ *              predict.ts holdParts; a link without it holds them within the DCT's span),
  *              [switchFrames], [target frames M], [parts bitmask in the
  *              manifest's group order], spectrum step code (q = code x 0.1 um),
  *              u8 predictor orders - 1 (bits 0-1 observation, 2-3 target, 4-5 reference)
@@ -73,6 +75,8 @@ export interface SharedView extends Omit<SamplingRequest, 'sampler'>, Pick<Sampl
   spectra: Float64Array;
   /** The samples are the spectra's motions made rigid at the end (rigid.ts, modes 'end' and 'both'). */
   rigidEnd?: boolean;
+  /** Control: the held parts are the reference itself from frame t_his on (predict.ts holdParts), not the spectra's. */
+  heldExact?: boolean;
 }
 
 /** How the decoder finds the manifest a link names. */
@@ -111,7 +115,7 @@ const ENVELOPE = 9;
 const SHA_BYTES = 32;
 const MODES: readonly ShareMode[] = ['predict', 'switch', 'control'];
 const SAMPLERS: readonly ShareSampler[] = ['ddim', 'dpmpp'];
-const F_SWITCH = 1, F_TARGET = 2, F_PARTS = 4, F_REFERENCE = 8, F_RIGID_END = 16;
+const F_SWITCH = 1, F_TARGET = 2, F_PARTS = 4, F_REFERENCE = 8, F_RIGID_END = 16, F_HELD_EXACT = 32;
 const MAX_BYTES = Math.floor((SHARE_LIMITS.payloadChars * 3) / 4);
 /** Model ids a link can name: plain ASCII, so that no markup or control character ever comes out of a link. */
 const MODEL_ID = /^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$/;
@@ -264,6 +268,10 @@ export function encodeShare(view: SharedView, manifest: Manifest): string {
     flags |= F_REFERENCE;
   }
   if (view.rigidEnd) flags |= F_RIGID_END;
+  if (view.heldExact) {
+    if (view.mode !== 'control') invalid('heldExact is for control samples');
+    flags |= F_HELD_EXACT;
+  }
   if (view.mode === 'switch' && (!(flags & F_TARGET) || !(flags & F_SWITCH))) invalid('switch needs target and switchFrames');
   if (view.mode === 'control' && (!(flags & F_REFERENCE) || !partsMask)) invalid('control needs a reference and at least one body part');
   const size = decodedSize(d, K, M, !!(flags & F_REFERENCE));
@@ -515,7 +523,8 @@ function decodeOpened(o: Opened, manifests: ManifestSource): SharedView {
     throw new ShareError('model', `this link's shapes (${shape.join(', ')}) do not match model ${m.id} (${H}, ${J}, ${L}, ${d.tPred})`);
   }
   const flags = r.u8();
-  if (flags & ~(F_SWITCH | F_TARGET | F_PARTS | F_REFERENCE | F_RIGID_END)) bad('unknown flags');
+  if (flags & ~(F_SWITCH | F_TARGET | F_PARTS | F_REFERENCE | F_RIGID_END | F_HELD_EXACT)) bad('unknown flags');
+  if (flags & F_HELD_EXACT && mode !== 'control') bad('parts held exactly outside control');
   let switchFrames: number | undefined;
   if (flags & F_SWITCH) {
     switchFrames = r.uvar();
@@ -575,6 +584,7 @@ function decodeOpened(o: Opened, manifests: ManifestSource): SharedView {
   if (parts) view.parts = parts;
   if (ref) view.reference = ref.map((v) => v / POSITION_STEPS_PER_METRE);
   if (flags & F_RIGID_END) view.rigidEnd = true;
+  if (flags & F_HELD_EXACT) view.heldExact = true;
   return view;
 }
 

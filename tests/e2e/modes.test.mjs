@@ -12,6 +12,9 @@ import { E2E_MODEL, SHOTS, byTest, openReadyApp, setField, waitStatus } from './
 let app;
 let page;
 
+/** Mean error of the bones where held parts meet the predicted body (metres): 2.3 cm for the teacher (20 steps) and the 2-step student. */
+const SEAM_LIMIT = 0.05;
+
 /** Steps of the control test: 20, or the model's own default when the run names a model (run.mjs --model). */
 let controlSteps = 20;
 
@@ -159,18 +162,37 @@ test('control: the chosen parts follow the reference (a sample), the rest is pre
       return { mean: sum / ((to - from) * js.length), max };
     };
     const s = h.samplesModel;
+    // where a held part meets the predicted body: each held joint whose parent is free, the bone between them,
+    // against its length in the observation (the rigid end keeps the held joint and places the rest from it)
+    // (full joint jj is model channel group jj - 1; the root sits at the origin in model space)
+    const { parents, J } = h.model;
+    const seams = held.map((j) => j + 1).filter((jj) => !held.includes(parents[jj] - 1));
+    const at = (x, f, jj) => (jj === 0 ? [0, 0, 0] : [0, 1, 2].map((d) => x[f * C + 3 * (jj - 1) + d]));
+    const len = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    const obs = h.observation;                                           // world [H][J][3]
+    const wAt = (f, jj) => [0, 1, 2].map((d) => obs[(f * J + jj) * 3 + d]);
+    const l0 = seams.map((jj) => { let l = 0; for (let g = 0; g < H; g++) l += len(wAt(g, jj), wAt(g, parents[jj])) / H; return l; });
+    const seam = s.map((x) => {
+      let sum = 0;
+      for (let f = H; f < N; f++) seams.forEach((jj, i) => { sum += Math.abs(len(at(x, f, jj), at(x, f, parents[jj])) - l0[i]); });
+      return sum / ((N - H) * seams.length);
+    });
     return {
       parts,
       held: s.map((x) => dist(x, held, H, N)),
       free: s.map((x) => dist(x, free, H, N)),
+      seam,
     };
   });
   const heldMean = r.held.reduce((a, x) => a + x.mean, 0) / r.held.length;
   const heldMax = Math.max(...r.held.map((x) => x.max));
   const freeMean = r.free.reduce((a, x) => a + x.mean, 0) / r.free.length;
-  console.log(`  control (${r.parts.join(' + ')} follow sample #3; K=${r.held.length}, ${controlSteps} steps): controlled joints ${(heldMean * 100).toFixed(3)} cm from the reference on average (max ${(heldMax * 100).toFixed(2)} cm); free joints ${(freeMean * 100).toFixed(1)} cm (predicted anew)`);
-  assert.ok(heldMean < 0.01, `controlled parts drift ${(heldMean * 100).toFixed(2)} cm`);
-  assert.ok(freeMean > heldMean, 'the rest is predicted, not copied');
+  const seamMean = r.seam.reduce((a, x) => a + x, 0) / r.seam.length;
+  console.log(`  control (${r.parts.join(' + ')} follow sample #3; K=${r.held.length}, ${controlSteps} steps): controlled joints ${(heldMean * 100).toFixed(4)} cm from the reference on average (max ${(heldMax * 100).toFixed(4)} cm); free joints ${(freeMean * 100).toFixed(1)} cm (predicted anew); the bones where held parts meet the body ${(seamMean * 100).toFixed(2)} cm off their length`);
+  // the held parts are the reference itself (src/predict.ts holdParts), to float32 rounding
+  assert.ok(heldMax < 1e-5, `controlled parts drift ${(heldMax * 100).toFixed(4)} cm`);
+  assert.ok(freeMean > 0.01, 'the rest is predicted, not copied');
+  assert.ok(seamMean < SEAM_LIMIT, `the held parts meet the body ${(seamMean * 100).toFixed(2)} cm off the bone length (limit ${SEAM_LIMIT * 100} cm)`);
 });
 
 test('continue: a chosen sample is extended by another prediction, the timeline grows', async () => {

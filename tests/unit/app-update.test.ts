@@ -24,7 +24,7 @@ function job(s: AppState, id: number, kind: Job['kind'] = 'predict'): Job {
 }
 
 function done(id: number, K = 2): DoneOut {
-  return { status: 'done', id, motion: new Float64Array(K * N * C), spectra: new Float64Array(K * m.n_pre * C), samples: K, ms: 1234, condUsed: [1], condSamples: null, rigid: 'off' };
+  return { status: 'done', id, motion: new Float64Array(K * N * C), spectra: new Float64Array(K * m.n_pre * C), samples: K, ms: 1234, condUsed: [1], condSamples: null, rigid: 'off', heldExact: false };
 }
 
 describe('update: the job in flight', () => {

@@ -179,7 +179,24 @@ describe('predict with a rigid mode', () => {
     }
     expect(heldDiff).toBe(0);               // held joints and observed frames: untouched
     expect(moved).toBeGreaterThan(1e-3);    // the free joints were projected
-    const decoded = motionOfSpectra(ctx, end.spectra, 3, w, 'control', ['left_arm'], 'end');
+    // the held parts are the reference itself from frame H on (holdParts), in both modes; before H the samples' own
+    const plainOff = dctInverse(ctx.dct, off.spectra, ctx.C, 3);
+    let fromRef = 0, spanOff = 0, before = 0;
+    for (let k = 0; k < 3; k++) for (let f = 0; f < ctx.N; f++) for (const j of held) for (let d = 0; d < 3; d++) {
+      const i = (k * ctx.N + f) * ctx.C + 3 * j + d, r = reference[f * ctx.C + 3 * j + d];
+      if (f >= ctx.H) {
+        fromRef = Math.max(fromRef, Math.abs(end.motion[i] - r), Math.abs(off.motion[i] - r));
+        spanOff = Math.max(spanOff, Math.abs(plainOff[i] - r));
+      } else before = Math.max(before, Math.abs(off.motion[i] - plainOff[i]));
+    }
+    expect(fromRef).toBe(0);
+    expect(before).toBe(0);
+    expect(spanOff).toBeGreaterThan(1e-3);  // this reference is not in the DCT's span: the spectra alone miss it
+    // a link made before heldExact decodes to the spectra's held parts, as it was sampled then
+    const legacy = motionOfSpectra(ctx, off.spectra, 3, w, 'control', ['left_arm'], 'off');
+    expect(maxAbsDiff(legacy, plainOff)).toBe(0);
+    expect(end.heldExact).toBe(true);
+    const decoded = motionOfSpectra(ctx, end.spectra, 3, w, 'control', ['left_arm'], 'end', end.heldExact);
     expect(maxAbsDiff(decoded, end.motion)).toBeLessThan(1e-12);
   });
 

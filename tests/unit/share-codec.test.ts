@@ -182,6 +182,17 @@ describe('share codec: round trips', () => {
     expect(extra.target).toBeUndefined();
   });
 
+  it('carries heldExact (flag 32) for control, only for control; a link without it decodes without it', () => {
+    const exact = encodeShare({ ...control4, heldExact: true }, man);
+    expect(parseFields(bytesOf(exact)).flags & 32).toBe(32);
+    expect(decodeShare(exact, man).heldExact).toBe(true);
+    expect(parseFields(bytesOf(linkControl)).flags & 32).toBe(0);
+    expect('heldExact' in decodeShare(linkControl, man)).toBe(false);
+    expect(() => encodeShare({ ...predict1, heldExact: true }, man)).toThrow(/heldExact is for control/);
+    const p = parseFields(bytesOf(link1));
+    expectCode(buildPayload({ ...p, flags: p.flags | 32 }), 'invalid', /held exactly outside control/);
+  });
+
   it('carries the time grid in the sampler byte\'s high nibble: linear with 12 steps comes back; uniform leaves the byte as before', () => {
     for (const [grid, steps, sampler] of [['linear', 12, 'ddim'], ['quadratic', 7, 'dpmpp'], ['linear', 990, 'dpmpp'], ['signal', 6, 'ddim'], ['signal', 8, 'dpmpp']] as const) {
       const s = encodeShare({ ...control4, grid, steps, sampler }, man);
@@ -327,7 +338,7 @@ describe('share codec: failures', () => {
       [{ steps: 0 }, 'invalid'], [{ steps: 7 }, 'invalid'], [{ steps: 999 }, 'invalid'], [{ steps: 1000 }, 'invalid'], [{ steps: 2 ** 40 }, 'invalid'],
       [{ K: 0 }, 'invalid'], [{ K: 51 }, 'invalid'], [{ K: 1e9 }, 'invalid'],
       [{ shape: [H + 1, J, L, N - H] }, 'model'], [{ shape: [H, J - 1, L, N - H] }, 'model'], [{ shape: [H, J, 19, N - H] }, 'model'],
-      [{ flags: f.flags | 32 }, 'invalid'],
+      [{ flags: f.flags | 64 }, 'invalid'],
       [{ switchFrames: 0, flags: f.flags | 1 }, 'invalid'], [{ switchFrames: N - H + 1, flags: f.flags | 1 }, 'invalid'],
       [{ parts: 0 }, 'invalid'], [{ parts: 32 }, 'invalid'], [{ parts: 2 ** 45 }, 'invalid'],
       [{ qCode: 0 }, 'invalid'], [{ qCode: 1_000_001 }, 'invalid'],
