@@ -264,6 +264,11 @@ def bone_error(poses: torch.Tensor, lengths: torch.Tensor, parents, frm: int = 0
     return (n - lengths[:, None, 1:].to(n.dtype)).abs().mean()
 
 
+def best_of_distance(S: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
+    """Distance from each group's data Y [G, D] to the nearest of its samples S [G, m, D] -> [G]."""
+    return ((S - Y[:, None]) ** 2).sum(-1).add(1e-12).sqrt().min(dim=1).values
+
+
 def energy_settings_error(dc: DistillConfig) -> str | None:
     """What is wrong with a config's energy settings, in one line, or None."""
     if dc.energy_cross not in ("all", "distinct"):
@@ -272,6 +277,8 @@ def energy_settings_error(dc: DistillConfig) -> str | None:
         return "energy_end needs the energy groups (energy > 0)"
     if dc.bones and not dc.energy_end:
         return "bones scores the final samples of energy_end (energy_end > 0)"
+    if dc.best and not dc.energy_end:
+        return "best scores the final samples of energy_end (energy_end > 0)"
     if dc.energy and not (2 <= dc.energy_group <= dc.energy_rows <= dc.batch):
         return (f"the energy groups need 2 <= energy_group ({dc.energy_group}) <= energy_rows ({dc.energy_rows}) "
                 f"<= batch ({dc.batch})")
@@ -462,6 +469,7 @@ def main(argv=None) -> int:
         os.replace(tmp, state_path)
 
     t_last, it_last, losses, eds, ratios, eds_end, ratios_end, bes = time.time(), it, [], [], [], [], [], []
+    bos, bos_t = [], []
     done_here = 0
     while stage < len(grids) and not stop["now"]:
         seq, mid, prev = (torch.tensor(a) for a in grids[stage])
@@ -539,6 +547,12 @@ def main(argv=None) -> int:
                     be = bone_error(dct.inverse(xs), lengths, parents, cfg.t_his)
                     total = total + dc.bones * be
                     bes.append(be.item())
+                if dc.best:                                  # the nearest final sample of each group to the data
+                    Y = (torch.from_numpy(np.ascontiguousarray(xb[Bu:])).float() * free / n).reshape(G, m, -1)[:, 0]
+                    bo = best_of_distance(Fs, Y).mean()
+                    total = total + dc.best * bo
+                    bos.append(bo.item())
+                    bos_t.append(best_of_distance(Ft, Y).mean().item())
                 eds_end.append(ed_end.item())
                 ratios_end.append((spread(Fs.detach()) / spread(Ft).clamp_min(1e-9)).mean().item())
             opt.zero_grad(set_to_none=True)
@@ -564,13 +578,17 @@ def main(argv=None) -> int:
                     rec.update(energy_end=float(np.mean(eds_end)), spread_end=float(np.mean(ratios_end)))
                 if bes:
                     rec.update(bones=float(np.mean(bes)))
+                if bos:                                      # the student's best of m against the teacher's, to the data
+                    rec.update(best=float(np.mean(bos)), best_teacher=float(np.mean(bos_t)))
                 losses, eds, ratios, eds_end, ratios_end, bes = [], [], [], [], [], []
+                bos, bos_t = [], []
                 log.write(json.dumps(rec) + "\n"); log.flush()
                 print(f"stage {stage + 1}/{len(grids)} ({span * S} -> {S} steps) it {it}/{dc.iterations} "
                       f"loss {rec['loss']:.5f}"
                       + (f" energy {rec['energy']:.5f} spread {rec['spread']:.3f}" if "energy" in rec else "")
                       + (f" end {rec['energy_end']:.5f} spread {rec['spread_end']:.3f}" if "energy_end" in rec else "")
                       + (f" bones {rec['bones'] * 100:.3f} cm" if "bones" in rec else "")
+                      + (f" best {rec['best']:.4f} (teacher {rec['best_teacher']:.4f})" if "best" in rec else "")
                       + f" lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
             if it % dc.ckpt_every == 0:
                 save()

@@ -12,7 +12,7 @@ import torch
 
 from export.config import H36M, DistillConfig, get_preset
 from export.diffusion import TorchDCT, cosine_alpha_bar, time_grid
-from export.distill import (Stepper, bone_error, draw_steps, energy_distance, main as distill_main, problems, record,
+from export.distill import (Stepper, best_of_distance, bone_error, draw_steps, energy_distance, main as distill_main, problems, record,
                             spread, stage_grid, teacher_target)
 from export.data import GROUPS
 
@@ -363,12 +363,12 @@ def test_a_one_call_student_targets_the_teachers_whole_8_step_sample(tmp_path, s
 
 def test_energy_settings_that_cannot_work_are_refused(tmp_path, synthetic, capsys, monkeypatch):
     """Energy groups of one noise, more group rows than the batch, an end term without groups, an unknown
-    cross mode or a bone term without the end term: the run stops before training with one line naming the setting."""
+    cross mode, or a bone or best-of term without the end term: the run stops before training with one line naming the setting."""
     import export.distill as distill
     base = get_preset("h36m-web-2step-energy")
     for change, words in [(dict(energy_group=1), "energy_group (1)"), (dict(energy_rows=128), "energy_rows (128)"),
                           (dict(energy=0.0, energy_end=0.5), "energy_end needs"), (dict(energy_cross="pairs"), "energy_cross"),
-                          (dict(bones=0.1), "bones scores")]:
+                          (dict(bones=0.1), "bones scores"), (dict(best=0.5), "best scores")]:
         bad = dataclasses.replace(base, distill=dataclasses.replace(base.distill, **change))
         monkeypatch.setattr(distill, "get_preset", lambda name, bad=bad: bad)
         capsys.readouterr()
@@ -416,3 +416,36 @@ def test_a_run_with_the_bone_term_logs_it_and_resumes_to_the_same_student(tmp_pa
     assert any(not torch.equal(a[k], c[k]) for k in a)
     assert get_preset("h36m-web-2step-energy-bones").distill.bones == 0.1
     assert record(whole)["config"]["bones"] == 0.1
+
+
+def test_the_best_of_distance_is_the_nearest_sample_and_pulls_only_it():
+    """best_of_distance: per group, the distance from the data to its nearest sample, written out; its gradient
+    moves that sample towards the data and leaves the others."""
+    g = torch.Generator().manual_seed(1)
+    S, Y = torch.randn(3, 5, 4, generator=g, dtype=torch.float64), torch.randn(3, 4, generator=g, dtype=torch.float64)
+    got = best_of_distance(S, Y)
+    for k in range(3):
+        d = [float((S[k, i] - Y[k]).norm()) for i in range(5)]
+        assert float(got[k]) == pytest.approx(min(d), rel=1e-9)
+    s = S.clone().requires_grad_(True)
+    best_of_distance(s, Y).sum().backward()
+    nearest = [int(np.argmin([float((S[k, i] - Y[k]).norm()) for i in range(5)])) for k in range(3)]
+    for k in range(3):
+        for i in range(5):
+            gi = s.grad[k, i]
+            if i == nearest[k]:
+                assert torch.allclose(gi, (S[k, i] - Y[k]) / (S[k, i] - Y[k]).norm(), atol=1e-9)
+            else:
+                assert torch.equal(gi, torch.zeros(4, dtype=torch.float64))
+
+
+def test_a_run_with_the_best_of_term_differs_from_one_without_it(tmp_path, synthetic):
+    """h36m-web-2step-energy-best: the best-of term joins the loss (the same draws without it end on another
+    student) and its record says so."""
+    common = ["--data", str(synthetic), "--init", str(ROOT / "public/models/h36m-web-2step.json"), "--iterations", "2"]
+    assert _run([*common, "--ckpt-dir", str(tmp_path / "best")], "h36m-web-2step-energy-best") == 0
+    assert _run([*common, "--ckpt-dir", str(tmp_path / "plain")], "h36m-web-2step-energy-end") == 0
+    a = torch.load(tmp_path / "best" / "student.pt", weights_only=False)["ema"]
+    c = torch.load(tmp_path / "plain" / "student.pt", weights_only=False)["ema"]
+    assert any(not torch.equal(a[k], c[k]) for k in a)
+    assert record(tmp_path / "best")["config"]["best"] == 0.5
