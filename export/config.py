@@ -99,9 +99,6 @@ class DistillConfig:
     energy_cross: str = "all"
     # the student's dropout while it trains (the teacher's 0.1); off, the spread the energy terms see is the sampler's own
     dropout: bool = True
-    # > 0 (with energy_end): weight of the final samples' bone-length error (distill.bone_error, metres): a
-    # rigid-projected sample then moves less, and so does a body part held to it (control)
-    bones: float = 0.0
     # > 0 (with energy_end): weight of the best-of-m distance between each energy group's final samples and the
     # window's real continuation (distill.best_of_distance; the "variety loss" of Social GAN): ADE and FDE score
     # the best of K samples, and this pulls the nearest one of each group to the data, not to the teacher
@@ -254,19 +251,18 @@ _register_student(
     "the student trains without dropout, which would add its own spread to the samples the terms compare; the "
     "cross terms skip the pairs that share a noise.")
 _register_student(
-    "h36m-web-2step-energy-bones", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
-                                                 energy_end=0.5, warmup=50, dropout=False,
-                                                 energy_cross="distinct", bones=0.1),
-    "h36m-web-2step-energy-end with a penalty on the final samples' bone lengths (their mean absolute error "
-    "against the window's observed skeleton, weight 0.1): the app projects every sample onto that skeleton, "
-    "and a part held to a projected sample follows it within the DCT's span, so less projection, less drift.")
-_register_student(
     "h36m-web-2step-energy-best", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
                                                 energy_end=0.5, warmup=50, dropout=False,
                                                 energy_cross="distinct", best=0.5),
     "h36m-web-2step-energy-end with a best-of-8 term on the final samples: per energy group, the distance from "
     "the window's real continuation to the nearest of the student's 8 samples (weight 0.5), the quantity ADE and "
     "FDE take the mean of, while the energy terms keep the spread of the teacher's samples.")
+_register_student(
+    "h36m-web-2step-energy-best2", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
+                                                 energy_end=0.5, warmup=50, dropout=False,
+                                                 energy_cross="distinct", best=0.25),
+    "h36m-web-2step-energy-best with half the best-of weight (0.25), run from its student: the best-of term "
+    "brought the errors under the teacher's but narrowed the samples' spread (APD 89 % of the default's).")
 _register_student(
     "h36m-web-1step", DistillConfig(halvings=1, span=8, iterations=1500, x0_from=900, energy=0.5, warmup=50,
                                     dropout=False, energy_cross="distinct"),

@@ -58,7 +58,6 @@ from .config import DistillConfig, Preset, get_preset, preset_names, to_dict
 from .data import GROUPS, TrainSampler, load_protocol
 from .diffusion import TorchDCT, clip_radius, clip_x0, cosine_alpha_bar, pad_observation, time_grid
 from .model import TopX0TransLinear, TransLinear, count_parameters
-from .rigid import observed_lengths
 
 
 def stage_grid(steps: int, grid: str, ab: np.ndarray, span: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -252,18 +251,6 @@ def spread(X: torch.Tensor) -> torch.Tensor:
     return _mean_distance(X, X, True)
 
 
-def bone_error(poses: torch.Tensor, lengths: torch.Tensor, parents, frm: int = 0) -> torch.Tensor:
-    """Mean absolute bone-length error (metres) of poses [B, N, C] (model space, the root at the origin)
-    from frame `frm` on, against lengths [B, J] (index 0 unused)."""
-    J = len(parents)
-    p = poses[:, frm:].reshape(poses.shape[0], -1, J - 1, 3)
-    p = torch.cat([torch.zeros_like(p[:, :, :1]), p], dim=2)
-    child = p[:, :, 1:]
-    parent = p[:, :, list(parents[1:])]
-    n = (child - parent).pow(2).sum(-1).add(1e-12).sqrt()                    # [B, F, J - 1]
-    return (n - lengths[:, None, 1:].to(n.dtype)).abs().mean()
-
-
 def best_of_distance(S: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
     """Distance from each group's data Y [G, D] to the nearest of its samples S [G, m, D] -> [G]."""
     return ((S - Y[:, None]) ** 2).sum(-1).add(1e-12).sqrt().min(dim=1).values
@@ -275,8 +262,6 @@ def energy_settings_error(dc: DistillConfig) -> str | None:
         return f"energy_cross must be 'all' or 'distinct', not {dc.energy_cross!r}"
     if dc.energy_end and not dc.energy:
         return "energy_end needs the energy groups (energy > 0)"
-    if dc.bones and not dc.energy_end:
-        return "bones scores the final samples of energy_end (energy_end > 0)"
     if dc.best and not dc.energy_end:
         return "best scores the final samples of energy_end (energy_end > 0)"
     if dc.energy and not (2 <= dc.energy_group <= dc.energy_rows <= dc.batch):
@@ -447,7 +432,6 @@ def main(argv=None) -> int:
     st = stepper_for(man, ab_np, dct)
     radius = st.radius
     groups = GROUPS[cfg.name]
-    parents = tuple(man["parents"])
     if dc.x0_from and not state_path.exists() and init is None:
         rms, rms0 = fit_x0_head(student, teacher, st, dct, cfg, dc, grids[0], groups, train, args.seed)
         ema.load_state_dict(student.state_dict())
@@ -468,7 +452,7 @@ def main(argv=None) -> int:
                     "cpu_rng": torch.get_rng_state(), "teacher_sha256": man.get("sha256"), "preset": preset.name}, tmp)
         os.replace(tmp, state_path)
 
-    t_last, it_last, losses, eds, ratios, eds_end, ratios_end, bes = time.time(), it, [], [], [], [], [], []
+    t_last, it_last, losses, eds, ratios, eds_end, ratios_end = time.time(), it, [], [], [], [], []
     bos, bos_t = [], []
     done_here = 0
     while stage < len(grids) and not stop["now"]:
@@ -542,11 +526,6 @@ def main(argv=None) -> int:
                 Ft = (dct.inverse(xt) * free / n).reshape(G, m, -1)
                 ed_end = energy_distance(Fs, Ft, dc.energy_cross == "distinct").mean()
                 total = total + dc.energy_end * ed_end
-                if dc.bones:                                 # the final samples' bones against the window's skeleton
-                    lengths = torch.from_numpy(observed_lengths(xb[Bu:, :cfg.t_his], parents))
-                    be = bone_error(dct.inverse(xs), lengths, parents, cfg.t_his)
-                    total = total + dc.bones * be
-                    bes.append(be.item())
                 if dc.best:                                  # the nearest final sample of each group to the data
                     Y = (torch.from_numpy(np.ascontiguousarray(xb[Bu:])).float() * free / n).reshape(G, m, -1)[:, 0]
                     bo = best_of_distance(Fs, Y).mean()
@@ -576,18 +555,15 @@ def main(argv=None) -> int:
                     rec.update(energy=float(np.mean(eds)), spread=float(np.mean(ratios)))
                 if eds_end:
                     rec.update(energy_end=float(np.mean(eds_end)), spread_end=float(np.mean(ratios_end)))
-                if bes:
-                    rec.update(bones=float(np.mean(bes)))
                 if bos:                                      # the student's best of m against the teacher's, to the data
                     rec.update(best=float(np.mean(bos)), best_teacher=float(np.mean(bos_t)))
-                losses, eds, ratios, eds_end, ratios_end, bes = [], [], [], [], [], []
+                losses, eds, ratios, eds_end, ratios_end = [], [], [], [], []
                 bos, bos_t = [], []
                 log.write(json.dumps(rec) + "\n"); log.flush()
                 print(f"stage {stage + 1}/{len(grids)} ({span * S} -> {S} steps) it {it}/{dc.iterations} "
                       f"loss {rec['loss']:.5f}"
                       + (f" energy {rec['energy']:.5f} spread {rec['spread']:.3f}" if "energy" in rec else "")
                       + (f" end {rec['energy_end']:.5f} spread {rec['spread_end']:.3f}" if "energy_end" in rec else "")
-                      + (f" bones {rec['bones'] * 100:.3f} cm" if "bones" in rec else "")
                       + (f" best {rec['best']:.4f} (teacher {rec['best_teacher']:.4f})" if "best" in rec else "")
                       + f" lr {rec['lr']:.2e} {ips:.2f} it/s", flush=True)
             if it % dc.ckpt_every == 0:

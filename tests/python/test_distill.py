@@ -12,7 +12,7 @@ import torch
 
 from export.config import H36M, DistillConfig, get_preset
 from export.diffusion import TorchDCT, cosine_alpha_bar, time_grid
-from export.distill import (Stepper, best_of_distance, bone_error, draw_steps, energy_distance, main as distill_main, problems, record,
+from export.distill import (Stepper, best_of_distance, draw_steps, energy_distance, main as distill_main, problems, record,
                             spread, stage_grid, teacher_target)
 from export.data import GROUPS
 
@@ -363,12 +363,12 @@ def test_a_one_call_student_targets_the_teachers_whole_8_step_sample(tmp_path, s
 
 def test_energy_settings_that_cannot_work_are_refused(tmp_path, synthetic, capsys, monkeypatch):
     """Energy groups of one noise, more group rows than the batch, an end term without groups, an unknown
-    cross mode, or a bone or best-of term without the end term: the run stops before training with one line naming the setting."""
+    cross mode, or a best-of term without the end term: the run stops before training with one line naming the setting."""
     import export.distill as distill
     base = get_preset("h36m-web-2step-energy")
     for change, words in [(dict(energy_group=1), "energy_group (1)"), (dict(energy_rows=128), "energy_rows (128)"),
                           (dict(energy=0.0, energy_end=0.5), "energy_end needs"), (dict(energy_cross="pairs"), "energy_cross"),
-                          (dict(bones=0.1), "bones scores"), (dict(best=0.5), "best scores")]:
+                          (dict(best=0.5), "best scores")]:
         bad = dataclasses.replace(base, distill=dataclasses.replace(base.distill, **change))
         monkeypatch.setattr(distill, "get_preset", lambda name, bad=bad: bad)
         capsys.readouterr()
@@ -376,46 +376,6 @@ def test_energy_settings_that_cannot_work_are_refused(tmp_path, synthetic, capsy
         err = capsys.readouterr().err
         assert words in err and len(err.strip().splitlines()) == 1, err
         assert not (tmp_path / "run").exists()
-
-
-def test_the_bone_error_is_the_mean_absolute_length_error_from_a_frame_on_and_pulls_bones_to_length():
-    """bone_error on a 3-joint chain: 0 for poses whose bones have the lengths, the mean |length error| over
-    the frames from `frm` and the bones otherwise (frames before `frm` ignored), and its gradient moves a
-    stretched bone's child along the bone, towards its parent."""
-    parents = (-1, 0, 1)
-    lengths = torch.tensor([[0.0, 0.5, 0.25]], dtype=torch.float64)
-    pose = torch.tensor([0.0, 0.0, 0.5, 0.0, 0.25, 0.5], dtype=torch.float64)      # joint 1 above the root, 2 beside it
-    P = pose.repeat(1, 4, 1)                                                         # [1, 4 frames, C = 6]
-    assert float(bone_error(P, lengths, parents)) == pytest.approx(0.0, abs=1e-9)
-    Q = P.clone()
-    Q[0, 3, 5] = 0.6                                                                 # frame 3: bone 2 now sqrt(0.25^2 + 0.1^2)
-    Q[0, 0, 2] = 9.0                                                                 # frame 0: out of range for frm = 1
-    long2 = (0.25 ** 2 + 0.1 ** 2) ** 0.5
-    assert float(bone_error(Q, lengths, parents, frm=1)) == pytest.approx((long2 - 0.25) / 6, rel=1e-9)
-    q = Q.clone().requires_grad_(True)
-    bone_error(q, lengths, parents, frm=1).backward()
-    unit = torch.tensor([0.0, 0.25, 0.1], dtype=torch.float64) / long2             # the stretched bone's direction
-    assert torch.allclose(q.grad[0, 3, 3:], unit / 6, atol=1e-9)                   # descent moves its child inwards
-    assert torch.equal(q.grad[0, 0], torch.zeros(6, dtype=torch.float64))
-
-
-def test_a_run_with_the_bone_term_logs_it_and_resumes_to_the_same_student(tmp_path, synthetic):
-    """h36m-web-2step-energy-bones: the final samples' bone error joins the loss (the same run without it,
-    h36m-web-2step-energy-end with the same draws, ends on another student), and a run stopped inside its
-    stage ends on the student of one that was not."""
-    common = ["--data", str(synthetic), "--init", str(ROOT / "public/models/h36m-web-2step.json"), "--iterations", "4"]
-    whole, split = tmp_path / "whole", tmp_path / "split"
-    assert _run([*common, "--ckpt-dir", str(whole)], "h36m-web-2step-energy-bones") == 0
-    assert _run([*common, "--ckpt-dir", str(split), "--stop-after", "2"], "h36m-web-2step-energy-bones") == 0
-    assert _run([*common, "--ckpt-dir", str(split)], "h36m-web-2step-energy-bones") == 0
-    a = torch.load(whole / "student.pt", weights_only=False)["ema"]
-    b = torch.load(split / "student.pt", weights_only=False)["ema"]
-    assert all(torch.equal(a[k], b[k]) for k in a)
-    assert _run([*common, "--ckpt-dir", str(tmp_path / "plain")], "h36m-web-2step-energy-end") == 0
-    c = torch.load(tmp_path / "plain" / "student.pt", weights_only=False)["ema"]
-    assert any(not torch.equal(a[k], c[k]) for k in a)
-    assert get_preset("h36m-web-2step-energy-bones").distill.bones == 0.1
-    assert record(whole)["config"]["bones"] == 0.1
 
 
 def test_the_best_of_distance_is_the_nearest_sample_and_pulls_only_it():
