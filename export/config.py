@@ -242,25 +242,21 @@ _register_student(
     "h36m-web-2step-direct's targets, started from h36m-web-2step-x0's student (distill --init), with an energy "
     "distance at the top step: 4 windows x 8 noises of each batch also match the spread of the teacher's "
     "samples for the same problem, not only each sample (a regression alone shrinks the spread).")
+_ENERGY_END = DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5, energy_end=0.5, warmup=50,
+                            dropout=False, energy_cross="distinct")
 _register_student(
-    "h36m-web-2step-energy-end", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
-                                               energy_end=0.5, warmup=50, dropout=False,
-                                               energy_cross="distinct"),
+    "h36m-web-2step-energy-end", _ENERGY_END,
     "h36m-web-2step-energy with the energy groups also scored on their final samples: the student's two steps "
     "end to end (differentiated through both) against the teacher's 8 steps from the same noise and problem; "
     "the student trains without dropout, which would add its own spread to the samples the terms compare; the "
     "cross terms skip the pairs that share a noise.")
 _register_student(
-    "h36m-web-2step-energy-best", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
-                                                energy_end=0.5, warmup=50, dropout=False,
-                                                energy_cross="distinct", best=0.5),
+    "h36m-web-2step-energy-best", dataclasses.replace(_ENERGY_END, best=0.5),
     "h36m-web-2step-energy-end with a best-of-8 term on the final samples: per energy group, the distance from "
     "the window's real continuation to the nearest of the student's 8 samples (weight 0.5), the quantity ADE and "
     "FDE take the mean of, while the energy terms keep the spread of the teacher's samples.")
 _register_student(
-    "h36m-web-2step-energy-best2", DistillConfig(halvings=1, span=4, iterations=1200, x0_from=900, energy=0.5,
-                                                 energy_end=0.5, warmup=50, dropout=False,
-                                                 energy_cross="distinct", best=0.25),
+    "h36m-web-2step-energy-best2", dataclasses.replace(_ENERGY_END, best=0.25),
     "h36m-web-2step-energy-best with half the best-of weight (0.25), run from its student: the best-of term "
     "brought the errors under the teacher's but narrowed the samples' spread (APD 89 % of the default's).")
 _register_student(

@@ -110,25 +110,17 @@ export function windowLengths(ctx: ModelContext, windows: WindowSpec[]): Float64
 }
 
 /**
- * Control: the held parts of K samples [K][N][C] (from row 0 of `motion`, in place) set to the reference
- * from frame H on. The DCT-completion holds them only within the DCT's span (the first L coefficients of
- * each channel, plus the last step's completion noise), which a rigid-projected reference leaves: 0.2-1.9 cm
- * per joint on CMU clips. Returns the channels set.
+ * Control: the held parts of K samples [K][N][C] (from row `row` of `motion`, in place) set to the reference
+ * from frame H on: the channels the problem's time mask (buildProblem's maskTime) marks known there. The
+ * DCT-completion holds them only within the DCT's span (the first L coefficients of each channel, plus the
+ * last step's completion noise), which a rigid-projected reference leaves: 0.2-1.9 cm per joint on CMU clips.
  */
-export function holdParts(ctx: ModelContext, motion: Float64Array, K: number, w: WindowSpec, parts: string[], row = 0): number[] {
+export function holdParts(ctx: ModelContext, motion: Float64Array, K: number, reference: ArrayLike<number>, maskTime: ArrayLike<number>, row = 0): void {
   const { H, N, C } = ctx;
-  const ref = w.reference;
-  if (!ref || ref.length !== N * C) throw new RangeError(`control needs a reference motion of ${N} x ${C} values`);
-  const channels = parts.flatMap((p) => {
-    const joints = ctx.manifest.groups?.[p];
-    if (!joints) throw new RangeError(`unknown body part "${p}"`);
-    return joints.flatMap((j) => [3 * j, 3 * j + 1, 3 * j + 2]);
-  });
   for (let k = 0; k < K; k++) {
     const o = (row + k) * N * C;
-    for (let f = H; f < N; f++) for (const c of channels) motion[o + f * C + c] = ref[f * C + c];
+    for (let i = H * C; i < N * C; i++) if (maskTime[i] === 1) motion[o + i] = reference[i];
   }
-  return channels;
 }
 
 /**
@@ -139,11 +131,11 @@ export function holdParts(ctx: ModelContext, motion: Float64Array, K: number, w:
  */
 export function motionOfSpectra(ctx: ModelContext, spectra: Float64Array, K: number, w: WindowSpec, mode: Mode, parts: string[] | undefined, rigid: RigidMode, heldExact = false): Float64Array {
   const motion = dctInverse(ctx.dct, spectra, ctx.C, K);
-  if (heldExact && mode === 'control') holdParts(ctx, motion, K, w, parts ?? []);
-  if (rigidAtEnd(rigid)) {
-    const keep = buildProblem(ctx, w, mode, parts).maskTime;
-    projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, windowLengths(ctx, [w]), [keep]);
-  }
+  const hold = heldExact && mode === 'control';
+  if (!hold && !rigidAtEnd(rigid)) return motion;
+  const keep = buildProblem(ctx, w, mode, parts).maskTime!;
+  if (hold) holdParts(ctx, motion, K, w.reference!, keep);
+  if (rigidAtEnd(rigid)) projectRigidRows(motion, K, K, ctx.N, ctx.manifest.parents, windowLengths(ctx, [w]), [keep]);
   return motion;
 }
 
@@ -172,7 +164,7 @@ export async function predict(model: NoiseModel, ctx: ModelContext, req: Predict
     rigid: rigidOnX0(rigid) ? { parents: ctx.manifest.parents, lengths } : undefined,
   });
   // control: the held parts are the reference itself, not its DCT-truncated copy
-  if (req.mode === 'control') req.windows.forEach((w, wi) => holdParts(ctx, res.motion, K, w, req.parts ?? [], wi * K));
+  if (req.mode === 'control') req.windows.forEach((w, wi) => holdParts(ctx, res.motion, K, w.reference!, problems[wi].maskTime!, wi * K));
   // the known part (observation, held parts, switch target) is kept: the constraint wins over the bone length
   if (rigidAtEnd(rigid)) projectRigidRows(res.motion, problems.length * K, K, ctx.N, ctx.manifest.parents, lengths, problems.map((p) => p.maskTime));
   return { motion: res.motion, spectra: res.y, condUsed, condSamples: perSample, problems, rigid, heldExact: req.mode === 'control' };
